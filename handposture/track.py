@@ -1,0 +1,236 @@
+"""Posture tracks: JSON Lines, one object per frame (io-formats.md), streamed in and out.
+
+A :class:`TrackFrame` is one line. :func:`read_track` yields frames one by one and names the line of
+any malformed record; :class:`TrackWriter` streams frames into a temporary file renamed onto the
+target only when the writer is closed without error, so no half-written track is ever left behind.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+from collections.abc import Iterator
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from .atomic import atomic_path
+from .errors import TrackFileError
+from .model import FINGER_NAMES, HandModel
+from .posture import HandPosture, WristPose
+
+#: Cue names: ``palm`` (three markers) and the five fingertips.
+CUE_NAMES: tuple[str, ...] = ("palm",) + FINGER_NAMES
+
+
+@dataclass(frozen=True)
+class TrackFrame:
+    """One frame of a posture track.
+
+    Attributes
+    ----------
+    frame, time_s:
+        Frame index and time stamp (seconds).
+    ok:
+        Whether a posture was recovered; if not, ``reason`` says why and ``posture`` may be None.
+    posture:
+        The wrist pose and angles.
+    points_camera_m:
+        Finger points O, J1, J2, M in the camera frame, shape (5, 4, 3), or None.
+    markers_camera_m:
+        Palm markers in the camera frame, shape (3, 3), or None.
+    palm_cues_px:
+        Shape (3, 2), NaN rows where a marker was not seen.
+    tip_cues_px:
+        Shape (5, 2), NaN rows where a tip was not seen (thumb to little).
+    occluded:
+        Fingers whose tip was not seen and whose posture was inferred.
+    warnings:
+        Free text.
+    visible:
+        Optional ground-truth visibility fraction per cue name (``palm0..palm2``, fingers).
+    """
+
+    frame: int
+    time_s: float
+    ok: bool
+    posture: HandPosture | None = None
+    points_camera_m: np.ndarray | None = None
+    markers_camera_m: np.ndarray | None = None
+    palm_cues_px: np.ndarray = field(default_factory=lambda: np.full((3, 2), np.nan))
+    tip_cues_px: np.ndarray = field(default_factory=lambda: np.full((5, 2), np.nan))
+    occluded: tuple[str, ...] = ()
+    warnings: tuple[str, ...] = ()
+    reason: str | None = None
+    visible: dict[str, float] | None = None
+
+    def __post_init__(self):
+        for name, shape in (("palm_cues_px", (3, 2)), ("tip_cues_px", (5, 2))):
+            value = np.array(getattr(self, name), dtype=float)
+            if value.shape != shape:
+                raise TrackFileError(f"{name} must have shape {shape}, got {value.shape}")
+            object.__setattr__(self, name, value)
+        for name, shape in (("points_camera_m", (5, 4, 3)), ("markers_camera_m", (3, 3))):
+            value = getattr(self, name)
+            if value is not None:
+                value = np.array(value, dtype=float)
+                if value.shape != shape:
+                    raise TrackFileError(f"{name} must have shape {shape}, got {value.shape}")
+                object.__setattr__(self, name, value)
+        if self.ok and self.posture is None:
+            raise TrackFileError("an ok frame needs a posture")
+
+    @property
+    def tips_camera_m(self) -> np.ndarray | None:
+        """Fingertips M (5, 3) in the camera frame, or None."""
+        return None if self.points_camera_m is None else self.points_camera_m[:, 3]
+
+    # ------------------------------------------------------------------ JSON
+    def to_json(self, model: HandModel | None = None) -> dict:
+        """The JSON object of io-formats.md. ``model`` is needed to write ``angles_deg`` with q3."""
+        out: dict = {"frame": int(self.frame), "time": float(self.time_s), "ok": bool(self.ok)}
+        if self.reason is not None:
+            out["reason"] = self.reason
+        if self.posture is not None:
+            out["wrist"] = {"R": self.posture.wrist.rotation.tolist(),
+                            "t": self.posture.wrist.translation_m.tolist()}
+            if model is not None:
+                out["angles_deg"] = self.posture.angles_deg_dict(model)
+            else:
+                q = np.degrees(self.posture.angles_rad)
+                out["angles_deg"] = {n: q[i].tolist() for i, n in enumerate(FINGER_NAMES)}
+        if self.points_camera_m is not None:
+            out["points"] = {n: self.points_camera_m[i].tolist() for i, n in enumerate(FINGER_NAMES)}
+        if self.markers_camera_m is not None:
+            out["palm_markers"] = self.markers_camera_m.tolist()
+        cues: dict = {"palm": [_uv_or_none(uv) for uv in self.palm_cues_px]}
+        for i, name in enumerate(FINGER_NAMES):
+            cues[name] = _uv_or_none(self.tip_cues_px[i])
+        out["cues"] = cues
+        out["occluded"] = list(self.occluded)
+        out["warnings"] = list(self.warnings)
+        if self.visible is not None:
+            out["visible"] = {k: float(v) for k, v in self.visible.items()}
+        return out
+
+    @staticmethod
+    def from_json(obj: dict, where: str = "") -> TrackFrame:
+        """Parse one JSON object; raises :class:`TrackFileError` naming ``where`` and the field."""
+        def bad(msg: str) -> TrackFileError:
+            return TrackFileError(f"{where}{msg}")
+
+        if not isinstance(obj, dict):
+            raise bad("expected a JSON object")
+        try:
+            frame = int(obj["frame"])
+            time_s = float(obj.get("time", math.nan))
+            ok = bool(obj["ok"])
+        except (KeyError, TypeError, ValueError) as exc:
+            raise bad(f"missing or bad 'frame'/'ok' field ({exc})") from None
+        posture = None
+        try:
+            if "wrist" in obj and obj["wrist"] is not None:
+                wrist = WristPose(np.array(obj["wrist"]["R"], float), np.array(obj["wrist"]["t"], float))
+                ang = obj.get("angles_deg")
+                if ang is None:
+                    raise bad("'wrist' given without 'angles_deg'")
+                q = np.radians([np.asarray(ang[n], float)[:3] for n in FINGER_NAMES])
+                posture = HandPosture(wrist, q)
+        except TrackFileError:
+            raise
+        except Exception as exc:  # noqa: BLE001 - any shape or key problem becomes a clear message
+            raise bad(f"bad 'wrist' or 'angles_deg' ({type(exc).__name__}: {exc})") from None
+        if ok and posture is None:
+            raise bad("an ok frame has no 'wrist'/'angles_deg'")
+        try:
+            points = obj.get("points")
+            points = None if points is None else np.array([points[n] for n in FINGER_NAMES], float)
+            markers = obj.get("palm_markers")
+            markers = None if markers is None else np.array(markers, float)
+            cues = obj.get("cues") or {}
+            palm = cues.get("palm") or [None, None, None]
+            palm_px = np.array([_uv_from(uv) for uv in palm], float)
+            tips_px = np.array([_uv_from(cues.get(n)) for n in FINGER_NAMES], float)
+            return TrackFrame(
+                frame=frame, time_s=time_s, ok=ok, posture=posture, points_camera_m=points,
+                markers_camera_m=markers, palm_cues_px=palm_px, tip_cues_px=tips_px,
+                occluded=tuple(obj.get("occluded") or ()), warnings=tuple(obj.get("warnings") or ()),
+                reason=obj.get("reason"), visible=obj.get("visible"),
+            )
+        except TrackFileError as exc:
+            raise bad(str(exc)) from None
+        except Exception as exc:  # noqa: BLE001
+            raise bad(f"bad 'points', 'palm_markers' or 'cues' ({type(exc).__name__}: {exc})") from None
+
+
+def _uv_or_none(uv: np.ndarray):
+    return None if not np.all(np.isfinite(uv)) else [float(uv[0]), float(uv[1])]
+
+
+def _uv_from(value):
+    if value is None:
+        return [math.nan, math.nan]
+    if len(value) != 2:
+        raise TrackFileError(f"a cue must be [u, v] or null, got {value!r}")
+    return [float(value[0]), float(value[1])]
+
+
+def read_track(path: str | os.PathLike) -> Iterator[TrackFrame]:
+    """Yield the frames of a posture track one by one (streaming).
+
+    Raises
+    ------
+    TrackFileError
+        If the file is missing, or a line is not JSON or not a frame (the line number is named).
+    """
+    path = Path(path)
+    if not path.is_file():
+        raise TrackFileError(f"{path}: track file not found; pass a posture track (.jsonl)")
+    with open(path, encoding="utf-8") as handle:
+        for number, line in enumerate(handle, start=1):
+            if not line.strip():
+                continue
+            try:
+                obj = json.loads(line)
+            except json.JSONDecodeError as exc:
+                raise TrackFileError(f"{path}:{number}: not valid JSON ({exc.msg})") from None
+            yield TrackFrame.from_json(obj, where=f"{path}:{number}: ")
+
+
+def load_track(path: str | os.PathLike) -> list[TrackFrame]:
+    """Read a whole posture track into a list."""
+    return list(read_track(path))
+
+
+class TrackWriter:
+    """Stream frames to a JSON Lines track, atomically.
+
+    Use as a context manager; the file appears at ``path`` only when the block exits without error::
+
+        with TrackWriter("track.jsonl", model) as writer:
+            for frame in frames:
+                writer.write(frame)
+    """
+
+    def __init__(self, path: str | os.PathLike, model: HandModel | None = None):
+        self.path = Path(path)
+        self.model = model
+        self._ctx = None
+        self._handle = None
+        self.count = 0
+
+    def __enter__(self) -> TrackWriter:
+        self._ctx = atomic_path(self.path)
+        tmp = self._ctx.__enter__()
+        self._handle = open(tmp, "w", encoding="utf-8")
+        return self
+
+    def write(self, frame: TrackFrame) -> None:
+        self._handle.write(json.dumps(frame.to_json(self.model)) + "\n")
+        self.count += 1
+
+    def __exit__(self, exc_type, exc, tb):
+        self._handle.close()
+        return self._ctx.__exit__(exc_type, exc, tb)

@@ -1,0 +1,56 @@
+"""``handservo bench``: measured speed and accuracy, section by section.
+
+Each section is a module exposing ``run(quick: bool, progress) -> dict`` (JSON-serialisable results)
+and ``table(results: dict) -> str`` (a plain-text table for people). Ratios between timings measured
+in the same run are reported next to absolute times, since the machines are shared and noisy.
+"""
+
+from __future__ import annotations
+
+import importlib
+import json
+import platform
+import time
+from collections.abc import Callable
+
+from handposture.atomic import atomic_open
+
+from .errors import UsageError
+
+#: Section name -> module implementing it, in the order the sections run.
+SECTIONS: dict[str, str] = {
+}
+
+
+def run_bench(only: list[str] | None = None, quick: bool = False,
+              progress: Callable[[str], None] | None = None) -> dict:
+    """Run the chosen sections (all by default) and return ``{"meta": ..., section: results}``."""
+    names = list(SECTIONS) if not only else only
+    unknown = [n for n in names if n not in SECTIONS]
+    if unknown:
+        raise UsageError(f"unknown bench section(s) {unknown}; choose from {sorted(SECTIONS)}")
+    results: dict = {"meta": {"python": platform.python_version(), "machine": platform.machine(),
+                              "quick": quick, "started": time.strftime("%Y-%m-%dT%H:%M:%S")}}
+    for name in names:
+        if progress:
+            progress(f"bench: running section '{name}'")
+        module = importlib.import_module(SECTIONS[name])
+        results[name] = module.run(quick=quick, progress=progress)
+    return results
+
+
+def tables(results: dict) -> str:
+    """The plain-text tables of every section in ``results``."""
+    parts = []
+    for name, value in results.items():
+        if name == "meta":
+            continue
+        module = importlib.import_module(SECTIONS[name])
+        parts.append(f"== {name} ==\n{module.table(value)}")
+    return "\n\n".join(parts)
+
+
+def write_json(results: dict, path: str) -> None:
+    """Write the results as JSON, atomically."""
+    with atomic_open(path) as handle:
+        json.dump(results, handle, indent=1)
