@@ -143,7 +143,7 @@ class PinholeCamera:
         return inv
 
     def require_pose(self) -> np.ndarray:
-        """Return the camera's pose in the world, or raise a :class:`CalibrationError` saying how to add one."""
+        """The pose in the world; raises a :class:`CalibrationError` saying how to add one."""
         if self.transform_camera_to_world is None:
             raise CalibrationError(
                 "this camera has no pose in the world; add a 4x4 'camera_pose' matrix "
