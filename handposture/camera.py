@@ -197,9 +197,11 @@ class PinholeCamera:
             x = (flat[:, 0] - self.cx - self.skew * y) / self.fx
             return np.stack([x, y], axis=-1).reshape(uv.shape)
         criteria = (cv2.TERM_CRITERIA_COUNT | cv2.TERM_CRITERIA_EPS, 50, 1e-12)
-        out = cv2.undistortPointsIter(
-            flat.reshape(-1, 1, 2), self.camera_matrix, self.distortion, None, None, criteria
-        )
+        src = flat.reshape(-1, 1, 2)
+        if hasattr(cv2, "undistortPointsIter"):  # OpenCV 4
+            out = cv2.undistortPointsIter(src, self.camera_matrix, self.distortion, None, None, criteria)
+        else:  # OpenCV 5 folded the iteration criteria into undistortPoints
+            out = cv2.undistortPoints(src, self.camera_matrix, self.distortion, criteria=criteria)
         return out.reshape(uv.shape)
 
     def project(self, points_camera_m: np.ndarray) -> np.ndarray:
@@ -284,10 +286,10 @@ def load_calibration(path: str | os.PathLike) -> PinholeCamera:
         raise CalibrationError("file not found; pass the path of an OpenCV calibration YAML", path=path)
     try:
         fs = cv2.FileStorage(path, cv2.FILE_STORAGE_READ)
-    except cv2.error as exc:
+    except (cv2.error, SystemError) as exc:
+        detail = str(exc).strip().splitlines()[-1] if str(exc).strip() else type(exc).__name__
         raise CalibrationError(
-            f"cannot be parsed as OpenCV FileStorage YAML ({str(exc).strip().splitlines()[-1]})",
-            path=path,
+            f"cannot be parsed as OpenCV FileStorage YAML ({detail})", path=path
         ) from None
     if not fs.isOpened():
         raise CalibrationError("cannot be opened as OpenCV FileStorage YAML", path=path)

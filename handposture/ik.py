@@ -1,0 +1,426 @@
+"""Inverse kinematics of the fingers (section 2 of the paper), vectorised.
+
+Index to little (planar, ``q3 = 2 q2 / 3``)
+-------------------------------------------
+In the finger's plane (the frame after ``R[Y, q0]``, coordinates ``(x, y)``), the tip relative to the
+knuckle ``O = (d0, 0)`` is
+
+.. math::
+
+    M - O = R(q_1) \\, S(q_2), \\qquad
+    S(q_2) = d_1 + d_2 e^{i q_2} + d_3 e^{i (q_2 + q_3)} \\quad (\\text{as a complex number}),
+
+so ``|M - O| = |S(q2)|`` depends on ``q2`` alone. ``q2`` is the root of ``|S(q2)| - |M - O| = 0``,
+found by a vectorised bracketed solver (bisection safeguarded regula falsi, Illinois variant) on the
+brackets where the sign changes over the joint range; ``q1 = arg(M - O) - arg S(q2)``.
+
+Thumb (closed form, ``q3 = q2``)
+--------------------------------
+With ``u = cos q2``, ``A = d1 + d2 u + d3 (2u^2 - 1)`` and ``B = d2 sin q2 + d3 sin 2 q2``, the tip in
+the hand frame is ``p = R_Y(q0) (d0 + A cos q1, A sin q1, -B)``. Hence
+
+.. math::
+
+    p_Y = A \\sin q_1, \\qquad |p|^2 = d_0^2 + 2 d_0 A \\cos q_1 + A^2 + B^2,
+
+and with ``W(u) = (|p|^2 - d_0^2 - A^2 - B^2) / (2 d_0)`` (a quadratic in ``u``, since
+``A^2 + B^2 = d_1^2 + d_2^2 + d_3^2 + 2 (d_1 d_2 + d_2 d_3) u + 2 d_1 d_3 (2u^2 - 1)``), eliminating
+``q1`` gives the quartic ``A(u)^2 - W(u)^2 - p_Y^2 = 0``. Its real roots in the joint range give
+``q2``; then ``q1 = atan2(p_Y, W)`` (sign of ``A`` accounted for) and ``q0`` is the difference of the
+angles of ``p`` and of ``(d0 + A cos q1, -B)`` in the palm plane, measured from X towards −Z.
+
+Every result reports whether the target was reachable and inside the limits, how far the returned
+(always finite, always within limits) configuration's tip lies from the target, and by how much the
+exact solution would exceed the limits.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from .errors import KinematicsError
+from .kinematics import finger_points_hand, finger_points_in_finger_frame
+from .model import FingerModel
+
+#: Tolerance (metres) under which a target counts as reached.
+REACH_TOL_M = 1e-7
+
+#: Tolerance (radians) of the joint limits: rounding past a bound by less counts as inside.
+ANGLE_TOL_RAD = 1e-9
+
+
+@dataclass(frozen=True)
+class IKResult:
+    """Result of a (vectorised) finger inverse kinematics.
+
+    Attributes
+    ----------
+    q_rad:
+        ``(q0, q1, q2)``, shape (..., 3), always finite and within the joint limits.
+    reachable:
+        Shape (...): the target lies on the finger's reachable set within the limits (up to
+        :data:`REACH_TOL_M`); when False, ``q_rad`` is the nearest configuration found.
+    distance_m:
+        Shape (...): distance from the target to the tip at ``q_rad`` (0 when reachable).
+    limit_excess_rad:
+        Shape (..., 3): how far the exact solution (ignoring the limits) lies outside the limits per
+        joint (0 inside). NaN-free; for targets out of the finger's length it is 0 and only
+        ``distance_m`` tells.
+    """
+
+    q_rad: np.ndarray
+    reachable: np.ndarray
+    distance_m: np.ndarray
+    limit_excess_rad: np.ndarray
+
+    def __post_init__(self):
+        q = np.asarray(self.q_rad)
+        if q.shape[-1:] != (3,):
+            raise KinematicsError(f"q_rad must have shape (..., 3), got {q.shape}")
+        for name in ("reachable", "distance_m"):
+            if np.shape(getattr(self, name)) != q.shape[:-1]:
+                raise KinematicsError(f"{name} must have shape {q.shape[:-1]}")
+        if np.shape(self.limit_excess_rad) != q.shape:
+            raise KinematicsError(f"limit_excess_rad must have shape {q.shape}")
+
+
+def _wrap(angle: np.ndarray) -> np.ndarray:
+    return (angle + np.pi) % (2 * np.pi) - np.pi
+
+
+def _excess(value: np.ndarray, lo: float, hi: float) -> np.ndarray:
+    """How far ``value`` lies outside ``[lo, hi]``; rounding within :data:`ANGLE_TOL_RAD` is 0."""
+    out = np.maximum(lo - value, 0.0) + np.maximum(value - hi, 0.0)
+    return np.where(out <= ANGLE_TOL_RAD, 0.0, out)
+
+
+def chain_vector(finger: FingerModel, q2_rad: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """The in-plane vector ``S(q2)`` from the knuckle to the tip at ``q1 = 0`` (planar fingers).
+
+    Returns ``(Sx, Sy)``, each of the shape of ``q2_rad``.
+    """
+    _, d1, d2, d3 = finger.lengths_m
+    q2 = np.asarray(q2_rad, dtype=float)
+    q23 = q2 * (1.0 + finger.coupling)
+    return d1 + d2 * np.cos(q2) + d3 * np.cos(q23), d2 * np.sin(q2) + d3 * np.sin(q23)
+
+
+def bracketed_root(fun, lo: np.ndarray, hi: np.ndarray, f_lo: np.ndarray, f_hi: np.ndarray,
+                   xtol: float = 1e-13, max_iter: int = 100) -> np.ndarray:
+    """Vectorised bracketed root of ``fun`` on ``[lo, hi]`` where ``f_lo * f_hi <= 0``.
+
+    Illinois regula falsi with a bisection fallback whenever the false-position step does not
+    shrink the bracket by half; converges for every element (the bracket always contains a root).
+    """
+    a, b = np.array(lo, dtype=float), np.array(hi, dtype=float)
+    fa, fb = np.array(f_lo, dtype=float), np.array(f_hi, dtype=float)
+    side = np.zeros(a.shape, dtype=int)
+    for _ in range(max_iter):
+        width = b - a
+        if np.all(np.abs(width) <= xtol):
+            break
+        denom = fb - fa
+        with np.errstate(divide="ignore", invalid="ignore"):
+            x = np.where(denom != 0, b - fb * width / denom, 0.5 * (a + b))
+        bad = ~np.isfinite(x) | (x <= np.minimum(a, b)) | (x >= np.maximum(a, b))
+        x = np.where(bad, 0.5 * (a + b), x)
+        fx = fun(x)
+        left = np.sign(fx) == np.sign(fa)
+        # Root in [x, b] when f(x) has the sign of f(a).
+        new_a = np.where(left, x, a)
+        new_fa = np.where(left, fx, fa)
+        new_b = np.where(left, b, x)
+        new_fb = np.where(left, fb, fx)
+        # Illinois: halve the stale end's value when the same side is kept twice.
+        stale_b = left & (side == 1)
+        stale_a = ~left & (side == -1)
+        new_fb = np.where(stale_b, new_fb * 0.5, new_fb)
+        new_fa = np.where(stale_a, new_fa * 0.5, new_fa)
+        side = np.where(left, 1, -1)
+        # Bisection fallback when the bracket does not halve.
+        slow = np.abs(new_b - new_a) > 0.5 * np.abs(width)
+        if np.any(slow):
+            m = 0.5 * (a + b)
+            fm = fun(m)
+            keep_left = np.sign(fm) == np.sign(fa)
+            new_a = np.where(slow, np.where(keep_left, m, a), new_a)
+            new_fa = np.where(slow, np.where(keep_left, fm, fa), new_fa)
+            new_b = np.where(slow, np.where(keep_left, b, m), new_b)
+            new_fb = np.where(slow, np.where(keep_left, fb, fm), new_fb)
+            side = np.where(slow, 0, side)
+        exact = fx == 0
+        new_a = np.where(exact, x, new_a)
+        new_b = np.where(exact, x, new_b)
+        a, b, fa, fb = new_a, new_b, new_fa, new_fb
+    return np.where(np.abs(fa) <= np.abs(fb), a, b)
+
+
+def planar_q2_from_distance(finger: FingerModel, distance_m: np.ndarray, grid: int = 64,
+                            q2_hint_rad: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
+    """Solve ``|S(q2)| = distance`` for ``q2`` within the limits (planar fingers).
+
+    The joint range is sampled on ``grid`` points to find brackets; among several roots the one
+    nearest ``q2_hint_rad`` (default: the smallest flexion) is refined by :func:`bracketed_root`.
+    Distances outside the reachable span give the range end whose ``|S|`` is nearest.
+
+    Returns
+    -------
+    q2_rad, reachable:
+        Arrays of the shape of ``distance_m``.
+    """
+    if finger.is_thumb:
+        raise KinematicsError("planar_q2_from_distance is for index to little; use thumb_ik")
+    r = np.asarray(distance_m, dtype=float)
+    lo, hi = finger.flexion_rad[1]
+    samples = np.linspace(lo, hi, grid)
+    sx, sy = chain_vector(finger, samples)
+    norm = np.hypot(sx, sy)
+    f = norm[None, :] - r.reshape(-1, 1)  # (N, G)
+    f = np.where(np.abs(f) <= 1e-15, 0.0, f)  # a target on a sample (a range end) is a root
+    change = (f[:, :-1] * f[:, 1:]) <= 0
+    hint = np.full(r.size, lo) if q2_hint_rad is None else np.broadcast_to(
+        np.asarray(q2_hint_rad, dtype=float), r.shape).reshape(-1)
+    mid = 0.5 * (samples[:-1] + samples[1:])
+    cost = np.where(change, np.abs(mid[None, :] - hint[:, None]), np.inf)
+    k = np.argmin(cost, axis=1)
+    found = np.isfinite(cost[np.arange(r.size), k])
+
+    def fun(x):
+        ax, ay = chain_vector(finger, x)
+        return np.hypot(ax, ay) - r.reshape(-1)
+
+    q2 = bracketed_root(fun, samples[k], samples[k + 1], f[np.arange(r.size), k],
+                        f[np.arange(r.size), k + 1])
+    nearest = samples[np.argmin(np.abs(f), axis=1)]
+    # Unreachable: the end of the range (or sample) whose |S| is nearest the distance.
+    q2 = np.where(found, q2, nearest)
+    return q2.reshape(r.shape), found.reshape(r.shape)
+
+
+def planar_finger_ik(finger: FingerModel, tip_in_plane_m: np.ndarray, q0_rad: np.ndarray | float = 0.0,
+                     q2_hint_rad: np.ndarray | None = None) -> IKResult:
+    """q1, q2 of a finger (index to little) from its tip in the finger's plane.
+
+    Parameters
+    ----------
+    finger:
+        The finger (not the thumb).
+    tip_in_plane_m:
+        Shape (..., 2): the tip ``(x, y)`` in the frame after ``R[Y, q0]`` (x along the finger's
+        direction in the palm plane, y the palm normal Y).
+    q0_rad:
+        The abduction, broadcast to (...); it is returned as given, clipped to its limits.
+    q2_hint_rad:
+        Preferred flexion when several roots exist (prediction from the previous frame).
+    """
+    p = np.asarray(tip_in_plane_m, dtype=float)
+    if p.shape[-1:] != (2,):
+        raise KinematicsError(f"tip_in_plane_m must have shape (..., 2), got {p.shape}")
+    d0 = finger.lengths_m[0]
+    a, b = p[..., 0] - d0, p[..., 1]
+    dist = np.hypot(a, b)
+    q2, found = planar_q2_from_distance(finger, dist, q2_hint_rad=q2_hint_rad)
+    sx, sy = chain_vector(finger, q2)
+    q1_exact = _wrap(np.arctan2(b, a) - np.arctan2(sy, sx))
+    (q1_lo, q1_hi) = finger.flexion_rad[0]
+    q1 = np.clip(q1_exact, q1_lo, q1_hi)
+    q0 = np.broadcast_to(np.asarray(q0_rad, dtype=float), q1.shape)
+    q0_lo, q0_hi = finger.abduction_rad
+    q = np.stack([np.clip(q0, q0_lo, q0_hi), q1, q2], axis=-1)
+    local = finger_points_in_finger_frame(finger, q)[..., 3, :2]
+    distance = np.hypot(local[..., 0] - p[..., 0], local[..., 1] - p[..., 1])
+    excess = np.stack([_excess(q0, q0_lo, q0_hi), _excess(q1_exact, q1_lo, q1_hi),
+                       np.zeros_like(q2)], axis=-1)
+    reachable = found & (distance <= REACH_TOL_M) & (excess[..., 1] == 0)
+    return IKResult(q, reachable, np.where(reachable, 0.0, distance), excess)
+
+
+def palm_plane_angle(points_hand_m: np.ndarray) -> np.ndarray:
+    """Angle of points (..., 3) in the palm plane, from X towards −Z: ``atan2(-z, x)``."""
+    p = np.asarray(points_hand_m, dtype=float)
+    return np.arctan2(-p[..., 2], p[..., 0])
+
+
+def finger_ik(finger: FingerModel, tip_hand_m: np.ndarray,
+              q2_hint_rad: np.ndarray | None = None) -> IKResult:
+    """Full inverse kinematics of a finger from its tip in the hand frame, shape (..., 3).
+
+    For index to little, the finger's plane contains Y and the tip, so ``q0 = atan2(-z, x)``
+    and the in-plane coordinates are ``(hypot(x, z), y)``; then :func:`planar_finger_ik`.
+    For the thumb, :func:`thumb_ik`.
+    """
+    p = np.asarray(tip_hand_m, dtype=float)
+    if p.shape[-1:] != (3,):
+        raise KinematicsError(f"tip_hand_m must have shape (..., 3), got {p.shape}")
+    if finger.is_thumb:
+        return thumb_ik(finger, p)
+    q0_exact = palm_plane_angle(p)
+    in_plane = np.stack([np.hypot(p[..., 0], p[..., 2]), p[..., 1]], axis=-1)
+    result = planar_finger_ik(finger, in_plane, q0_exact, q2_hint_rad)
+    q = result.q_rad
+    tip = finger_points_hand(finger, q)[..., 3, :]
+    distance = np.linalg.norm(tip - p, axis=-1)
+    reachable = result.reachable & (result.limit_excess_rad[..., 0] == 0)
+    return IKResult(q, reachable, np.where(reachable, 0.0, distance), result.limit_excess_rad)
+
+
+# ---------------------------------------------------------------------- thumb
+def _thumb_ab(finger: FingerModel, q2: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    _, d1, d2, d3 = finger.lengths_m
+    return d1 + d2 * np.cos(q2) + d3 * np.cos(2 * q2), d2 * np.sin(q2) + d3 * np.sin(2 * q2)
+
+
+def _thumb_angles_from_q2(finger: FingerModel, p: np.ndarray, q2: np.ndarray) -> np.ndarray:
+    """q0, q1 for given q2 and tip p (..., 3), by the closed form of the module docstring."""
+    d0 = finger.lengths_m[0]
+    A, B = _thumb_ab(finger, q2)
+    W = (np.sum(p * p, axis=-1) - d0 * d0 - A * A - B * B) / (2 * d0)
+    sgn = np.where(A >= 0, 1.0, -1.0)
+    q1 = np.arctan2(sgn * p[..., 1], sgn * W)
+    q0 = _wrap(palm_plane_angle(p) - np.arctan2(B, d0 + A * np.cos(q1)))
+    return np.stack([q0, _wrap(q1), q2], axis=-1)
+
+
+def thumb_ik_solutions(finger: FingerModel, tip_hand_m: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """All closed-form thumb solutions for tips (..., 3), ignoring the limits.
+
+    Returns
+    -------
+    q_rad, valid:
+        Shapes (..., 8, 3) and (..., 8): up to four real roots ``u`` of the quartic, each with
+        ``q2 = ±acos(u)``; ``valid`` marks real roots with ``|u| <= 1``.
+    """
+    if not finger.is_thumb:
+        raise KinematicsError("thumb_ik_solutions is for the thumb")
+    p = np.asarray(tip_hand_m, dtype=float)
+    shape = p.shape[:-1]
+    pf = p.reshape(-1, 3)
+    d0, d1, d2, d3 = finger.lengths_m
+    # A(u) = a2 u^2 + a1 u + a0 ; rho^2(u) = r2 u^2 + r1 u + r0
+    a2, a1, a0 = 2 * d3, d2, d1 - d3
+    r2, r1, r0 = 4 * d1 * d3, 2 * (d1 * d2 + d2 * d3), d1**2 + d2**2 + d3**2 - 2 * d1 * d3
+    P2 = np.sum(pf * pf, axis=-1)
+    # W(u) = (P2 - d0^2 - rho^2) / (2 d0) = w2 u^2 + w1 u + w0
+    w2 = np.full(P2.shape, -r2 / (2 * d0))
+    w1 = np.full(P2.shape, -r1 / (2 * d0))
+    w0 = (P2 - d0**2 - r0) / (2 * d0)
+    # A^2 - W^2 - py^2, coefficients of u^4 .. u^0
+    c4 = a2 * a2 - w2 * w2
+    c3 = 2 * a2 * a1 - 2 * w2 * w1
+    c2 = a1 * a1 + 2 * a2 * a0 - (w1 * w1 + 2 * w2 * w0)
+    c1 = 2 * a1 * a0 - 2 * w1 * w0
+    c0 = a0 * a0 - w0 * w0 - pf[:, 1] ** 2
+    coeffs = np.stack([c4, c3, c2, c1, c0], axis=-1)
+    n = coeffs.shape[0]
+    companion = np.zeros((n, 4, 4))
+    companion[:, 0, :] = -coeffs[:, 1:] / coeffs[:, :1]
+    companion[:, 1, 0] = companion[:, 2, 1] = companion[:, 3, 2] = 1.0
+    roots = np.linalg.eigvals(companion)  # (n, 4)
+    # Double roots (q2 = 0, u = 1) come out with errors of order sqrt(eps): accept them loosely
+    # here; every candidate is then polished on the 3D residual and checked by forward kinematics.
+    real = np.abs(roots.imag) <= 1e-5 * np.maximum(1.0, np.abs(roots.real))
+    u = np.clip(roots.real, -1.0, 1.0)
+    valid_u = real & (np.abs(roots.real) <= 1.0 + 1e-5)
+    q2 = np.concatenate([np.arccos(u), -np.arccos(u)], axis=1)  # (n, 8)
+    valid = np.concatenate([valid_u, valid_u], axis=1)
+    targets = np.repeat(pf[:, None, :], 8, axis=1)
+    q = _polish(finger, targets, _thumb_angles_from_q2(finger, targets, q2))
+    return q.reshape(shape + (8, 3)), valid.reshape(shape + (8,))
+
+
+def _tip_jacobian(finger: FingerModel, q: np.ndarray, h: float = 1e-6) -> np.ndarray:
+    """Central-difference Jacobian of the tip (..., 3) with respect to (q0, q1, q2): (..., 3, 3)."""
+    eye = np.eye(3)
+    cols = [(finger_points_hand(finger, q + h * eye[k])[..., 3, :]
+             - finger_points_hand(finger, q - h * eye[k])[..., 3, :]) / (2 * h) for k in range(3)]
+    return np.stack(cols, axis=-1)
+
+
+def _polish(finger: FingerModel, p: np.ndarray, q: np.ndarray, iterations: int = 3) -> np.ndarray:
+    """A few damped Newton steps on ``FK(q) - p`` (3 equations, 3 unknowns), kept when they help."""
+    for _ in range(iterations):
+        r = finger_points_hand(finger, q)[..., 3, :] - p
+        J = _tip_jacobian(finger, q)
+        JT = np.swapaxes(J, -1, -2)
+        step = -np.linalg.solve(JT @ J + 1e-12 * np.eye(3), (JT @ r[..., None]))[..., 0]
+        q_new = q + step
+        better = (np.linalg.norm(finger_points_hand(finger, q_new)[..., 3, :] - p, axis=-1)
+                  < np.linalg.norm(r, axis=-1))
+        q = np.where(better[..., None], q_new, q)
+    return q
+
+
+def thumb_ik(finger: FingerModel, tip_hand_m: np.ndarray, q_hint_rad: np.ndarray | None = None,
+             refine_iterations: int = 30) -> IKResult:
+    """Thumb inverse kinematics (closed form, ``q3 = q2``) from tips in the hand frame (..., 3).
+
+    Among the closed-form solutions that reproduce the tip and lie within the limits, the one
+    nearest ``q_hint_rad`` (default: the rest posture) is returned. When none does, the nearest
+    reachable configuration is found by a box-projected Gauss-Newton descent started from the best
+    clipped solution, and reported as unreachable with its distance.
+    """
+    p = np.asarray(tip_hand_m, dtype=float)
+    if p.shape[-1:] != (3,):
+        raise KinematicsError(f"tip_hand_m must have shape (..., 3), got {p.shape}")
+    shape = p.shape[:-1]
+    pf = p.reshape(-1, 3)
+    lo, hi = finger.lower_rad, finger.upper_rad
+    q_all, valid = thumb_ik_solutions(finger, pf)  # (n, 8, 3)
+    tips = finger_points_hand(finger, q_all)[..., 3, :]
+    err = np.linalg.norm(tips - pf[:, None, :], axis=-1)
+    valid &= err <= 1e-6
+    excess = _excess(q_all, lo, hi)  # (n, 8, 3)
+    # Roots at a bound (q2 = 0 is a double root of the quartic and a singularity of the thumb, where
+    # the q0 and q2 axes move the tip alike) come out up to ~1e-7 rad past it: accept, then clip.
+    inside = valid & np.all(excess <= 1e-6, axis=-1)
+    hint = finger.rest_rad if q_hint_rad is None else np.asarray(q_hint_rad, dtype=float)
+    hint = np.broadcast_to(hint, shape + (3,)).reshape(-1, 3)
+    dist_hint = np.linalg.norm(q_all - hint[:, None, :], axis=-1)
+    score = np.where(inside, dist_hint, np.inf)
+    best = np.argmin(score, axis=1)
+    rows = np.arange(pf.shape[0])
+    reachable = np.isfinite(score[rows, best])
+    # For targets with no solution inside the limits: least limit excess among valid roots.
+    score_out = np.where(valid, excess.sum(-1), np.inf)
+    best_out = np.argmin(score_out, axis=1)
+    has_valid = np.isfinite(score_out[rows, best_out])
+    pick = np.where(reachable, best, best_out)
+    q = np.where(reachable[:, None] | has_valid[:, None], q_all[rows, pick], hint)
+    limit_excess = np.where(has_valid[:, None] & ~reachable[:, None], excess[rows, best_out], 0.0)
+    q = np.clip(q, lo, hi)
+    if np.any(~reachable):
+        sub = ~reachable
+        q[sub] = _project_nearest(finger, pf[sub], q[sub], refine_iterations)
+    tip = finger_points_hand(finger, q)[..., 3, :]
+    distance = np.linalg.norm(tip - pf, axis=-1)
+    reachable &= distance <= REACH_TOL_M
+    distance = np.where(reachable, 0.0, distance)
+    return IKResult(q.reshape(shape + (3,)), reachable.reshape(shape), distance.reshape(shape),
+                    limit_excess.reshape(shape + (3,)))
+
+
+def _project_nearest(finger: FingerModel, p: np.ndarray, q: np.ndarray, iterations: int) -> np.ndarray:
+    """Box-constrained Gauss-Newton towards the tip nearest ``p`` (n, 3), from ``q`` (n, 3)."""
+    lo, hi = finger.lower_rad, finger.upper_rad
+    h = 1e-6
+    eye = np.eye(3)
+    for _ in range(iterations):
+        tip = finger_points_hand(finger, q)[..., 3, :]
+        r = tip - p
+        J = np.stack([(finger_points_hand(finger, q + h * eye[k])[..., 3, :] - tip) / h
+                      for k in range(3)], axis=-1)  # (n, 3, 3)
+        # Free joints: not at a bound with the gradient pushing outwards.
+        grad = np.einsum("nij,ni->nj", J, r)
+        active = ((q <= lo + 1e-12) & (grad > 0)) | ((q >= hi - 1e-12) & (grad < 0))
+        Jf = J * (~active)[:, None, :]
+        H = np.einsum("nij,nik->njk", Jf, Jf) + 1e-9 * eye
+        step = -np.linalg.solve(H, np.einsum("nij,ni->nj", Jf, r)[..., None])[..., 0]
+        q_new = np.clip(q + step, lo, hi)
+        better = np.linalg.norm(finger_points_hand(finger, q_new)[..., 3, :] - p, axis=-1) \
+            < np.linalg.norm(r, axis=-1)
+        q = np.where(better[:, None], q_new, q)
+        if not np.any(better):
+            break
+    return q
