@@ -9,3 +9,34 @@ class ServoError(Exception):
 
 class UsageError(ServoError):
     """A command-line argument or option is invalid (the message says which and how to fix it)."""
+
+
+class FeatureVisibilityError(ServoError):
+    """A gripper feature point is behind the robot camera or outside its image; the camera must see it."""
+
+
+class DesiredFeatureError(ServoError):
+    """A desired feature trajectory is malformed, or puts a feature outside the image or behind the camera."""
+
+
+class UnknownSolverError(ServoError):
+    """A QP solver name that qpsolvers does not know or that is not installed."""
+
+
+class ControllerConfigError(ServoError):
+    """A controller, task or limit parameter is invalid (gain, weight, time step, margin)."""
+
+
+class SetupFileError(ServoError):
+    """A master-slave setup file is missing, does not parse, or has a bad key."""
+
+    def __init__(self, message: str, key: str | None = None, path: str | None = None):
+        self.key = key
+        self.path = path
+        where = f"{path}: " if path else ""
+        what = f"key '{key}': " if key else ""
+        super().__init__(f"{where}{what}{message}")
+
+
+class DesiredTrajectoryError(ServoError):
+    """A desired gripper trajectory cannot be made (no ok frame, hand out of reach or view, ...)."""

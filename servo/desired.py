@@ -1,0 +1,352 @@
+"""From a posture track to the desired gripper trajectory and the desired image features s*(t).
+
+For each tracked frame, in the glove camera frame, with thumb tip ``m_T`` and index tip ``m_I``:
+
+* grasp point (the TCP origin): ``p = (m_T + m_I) / 2``;
+* closing axis (TCP y, the direction the fingers move along): ``y = (m_I - m_T) / |m_I - m_T|``;
+* approach axis (TCP z): the palm normal ``Y_hand`` (the wrist rotation's second column, pointing out
+  of the palm) made orthogonal to ``y``; ``x = y × z``;
+* aperture: the gap between the two tip spheres, ``|m_I - m_T| - 2 r_tip`` plus a margin, scaled by
+  the mapping and clamped to the gripper's range.
+
+Positions go to the robot world by the setup's similarity (glove camera pose, then the master-slave
+mapping, :mod:`servo.setup`), orientations by its rotation. Frames that are not ok, isolated
+outliers and jumps (steps faster than the setup's speed limits) are *bridged*: replaced by a
+minimum-jerk blend ``sigma(tau) = 10 tau^3 - 15 tau^4 + 6 tau^5`` between the good samples on either
+side (positions linearly in sigma, rotations by slerp in sigma), stretched over the time the step
+needs at the speed limit, so the controller is never fed a step. Between frames the trajectory is a
+cubic Hermite spline (Catmull-Rom tangents) in position and aperture and a slerp in rotation.
+
+The desired features of a gripper point set (:class:`robots.feature_points.FeaturePointSet`) are the
+pixels of its points placed at the desired TCP pose, ``s* = (u_0, v_0, u_1, v_1, ...)``, and their rate
+``ds*/dt`` by central differences of the continuous trajectory.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+import numpy as np
+
+from handposture.camera import PinholeCamera
+from handposture.model import HandModel
+from handposture.posture import rotation_angle_deg
+from handposture.track import TrackFrame
+
+from .errors import DesiredTrajectoryError
+from .setup import ServoSetup
+
+#: Labels of where each desired sample came from.
+SOURCES = ("tracked", "bridged", "held")
+
+
+def _so3_log(R: np.ndarray) -> np.ndarray:
+    """Rotation vector (..., 3) of rotations (..., 3, 3)."""
+    R = np.asarray(R, dtype=float)
+    cos = np.clip((np.trace(R, axis1=-2, axis2=-1) - 1) / 2, -1.0, 1.0)
+    angle = np.arccos(cos)
+    w = np.stack([R[..., 2, 1] - R[..., 1, 2], R[..., 0, 2] - R[..., 2, 0], R[..., 1, 0] - R[..., 0, 1]], -1)
+    sin = np.sin(angle)
+    small = sin < 1e-7
+    with np.errstate(invalid="ignore", divide="ignore"):
+        factor = np.where(small, 0.5, angle / (2 * np.where(small, 1.0, sin)))
+    out = w * factor[..., None]
+    # Near pi: recover the axis from the symmetric part.
+    near_pi = (angle > np.pi - 1e-4)
+    if np.any(near_pi):
+        for idx in zip(*np.nonzero(np.atleast_1d(near_pi)), strict=False):
+            Ri = R[idx] if R.ndim > 2 else R
+            B = (Ri + np.eye(3)) / 2
+            axis = B[np.argmax(np.diag(B))]
+            axis = axis / np.linalg.norm(axis)
+            if R.ndim > 2:
+                out[idx] = axis * angle[idx]
+            else:
+                out = axis * angle
+    return out
+
+
+def _so3_exp(w: np.ndarray) -> np.ndarray:
+    """Rotations (..., 3, 3) of rotation vectors (..., 3) (Rodrigues' formula)."""
+    w = np.asarray(w, dtype=float)
+    theta = np.linalg.norm(w, axis=-1)
+    small = theta < 1e-9
+    t = np.where(small, 1.0, theta)
+    k = w / t[..., None]
+    K = np.zeros(w.shape[:-1] + (3, 3))
+    K[..., 0, 1], K[..., 0, 2], K[..., 1, 2] = -k[..., 2], k[..., 1], -k[..., 0]
+    K[..., 1, 0], K[..., 2, 0], K[..., 2, 1] = k[..., 2], -k[..., 1], k[..., 0]
+    s, c = np.sin(theta)[..., None, None], np.cos(theta)[..., None, None]
+    R = np.eye(3) + s * K + (1 - c) * (K @ K)
+    return np.where(small[..., None, None], np.eye(3), R)
+
+
+def slerp(Ra: np.ndarray, Rb: np.ndarray, tau: np.ndarray) -> np.ndarray:
+    """Geodesic interpolation ``Ra exp(tau log(Ra^T Rb))``; ``tau`` broadcast over leading axes."""
+    rel = np.swapaxes(Ra, -1, -2) @ Rb
+    return Ra @ _so3_exp(_so3_log(rel) * np.asarray(tau, dtype=float)[..., None])
+
+
+def min_jerk(tau: np.ndarray) -> np.ndarray:
+    """``sigma(tau) = 10 tau^3 - 15 tau^4 + 6 tau^5`` on [0, 1]; zero speed and acceleration at the ends."""
+    tau = np.clip(np.asarray(tau, dtype=float), 0.0, 1.0)
+    return tau**3 * (10 + tau * (-15 + 6 * tau))
+
+
+@dataclass(frozen=True)
+class GraspSample:
+    """The desired gripper state made from one tracked frame (robot world frame).
+
+    Attributes
+    ----------
+    position_m:
+        TCP origin (3,).
+    rotation:
+        TCP axes as columns (3, 3): x, y (closing), z (approach).
+    aperture_m:
+        Commanded gripper aperture (clamped to the gripper's range).
+    """
+
+    position_m: np.ndarray
+    rotation: np.ndarray
+    aperture_m: float
+
+
+def grasp_sample(frame: TrackFrame, model: HandModel, setup: ServoSetup,
+                 transform_handcam_to_robot: tuple[np.ndarray, np.ndarray],
+                 aperture_range_m: tuple[float, float]) -> GraspSample | None:
+    """The desired gripper state of one frame, or None when the frame has no usable posture."""
+    if not frame.ok or frame.points_camera_m is None or frame.posture is None:
+        return None
+    M, R_map = transform_handcam_to_robot
+    thumb, index = frame.points_camera_m[0, 3], frame.points_camera_m[1, 3]
+    gap = index - thumb
+    dist = float(np.linalg.norm(gap))
+    if not np.isfinite(dist) or dist < 1e-6:
+        return None
+    y = gap / dist
+    palm_normal = frame.posture.wrist.rotation[:, 1]
+    z = palm_normal - np.dot(palm_normal, y) * y
+    if np.linalg.norm(z) < 1e-6:
+        return None
+    z /= np.linalg.norm(z)
+    x = np.cross(y, z)
+    R_cam = np.column_stack([x, y, z])
+    position = M[:3, :3] @ ((thumb + index) / 2) + M[:3, 3]
+    aperture = setup.scale * (dist - 2 * model.tip_radius_m + setup.aperture_margin_m)
+    aperture = float(np.clip(aperture, aperture_range_m[0], aperture_range_m[1]))
+    return GraspSample(position, R_map @ R_cam, aperture)
+
+
+@dataclass(frozen=True)
+class DesiredTrajectory:
+    """Desired TCP poses and apertures at the frame times of a track, with their provenance.
+
+    Attributes
+    ----------
+    times_s:
+        Shape (N,), increasing.
+    positions_m:
+        TCP origins in the robot world, (N, 3).
+    rotations:
+        TCP axes in the robot world, (N, 3, 3).
+    apertures_m:
+        Gripper apertures, (N,).
+    sources:
+        Per sample, one of :data:`SOURCES`.
+    """
+
+    times_s: np.ndarray
+    positions_m: np.ndarray
+    rotations: np.ndarray
+    apertures_m: np.ndarray
+    sources: tuple[str, ...]
+
+    def __post_init__(self):
+        n = np.shape(self.times_s)[0] if np.ndim(self.times_s) == 1 else -1
+        shapes = {"times_s": (n,), "positions_m": (n, 3), "rotations": (n, 3, 3), "apertures_m": (n,)}
+        for name, shape in shapes.items():
+            value = np.array(getattr(self, name), dtype=float)
+            if value.shape != shape or n < 1:
+                raise DesiredTrajectoryError(f"{name} must have shape {shape}, got {value.shape}")
+            value.setflags(write=False)
+            object.__setattr__(self, name, value)
+        if len(self.sources) != n or any(s not in SOURCES for s in self.sources):
+            raise DesiredTrajectoryError(f"sources must be {n} labels among {SOURCES}")
+        if n > 1 and np.any(np.diff(self.times_s) <= 0):
+            raise DesiredTrajectoryError("times_s must increase strictly")
+
+    @property
+    def duration_s(self) -> float:
+        return float(self.times_s[-1] - self.times_s[0])
+
+    def sample(self, times_s: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """TCP poses (M, 4, 4) and apertures (M,) at times (M,), clamped to the trajectory's span.
+
+        Cubic Hermite with Catmull-Rom tangents in position and aperture, slerp in rotation.
+        """
+        t = np.clip(np.atleast_1d(np.asarray(times_s, dtype=float)), self.times_s[0], self.times_s[-1])
+        n = self.times_s.size
+        T = np.tile(np.eye(4), (t.size, 1, 1))
+        if n == 1:
+            T[:, :3, :3] = self.rotations[0]
+            T[:, :3, 3] = self.positions_m[0]
+            return T, np.full(t.size, self.apertures_m[0])
+        k = np.clip(np.searchsorted(self.times_s, t, side="right") - 1, 0, n - 2)
+        t0, t1 = self.times_s[k], self.times_s[k + 1]
+        h = t1 - t0
+        tau = (t - t0) / h
+        values = np.column_stack([self.positions_m, self.apertures_m])  # (N, 4)
+        # Catmull-Rom tangents (one-sided at the ends), per unit time.
+        tangents = np.gradient(values, self.times_s, axis=0)
+        h00 = 2 * tau**3 - 3 * tau**2 + 1
+        h10 = tau**3 - 2 * tau**2 + tau
+        h01 = -2 * tau**3 + 3 * tau**2
+        h11 = tau**3 - tau**2
+        out = (h00[:, None] * values[k] + (h10 * h)[:, None] * tangents[k]
+               + h01[:, None] * values[k + 1] + (h11 * h)[:, None] * tangents[k + 1])
+        T[:, :3, :3] = slerp(self.rotations[k], self.rotations[k + 1], tau)
+        T[:, :3, 3] = out[:, :3]
+        return T, out[:, 3]
+
+    def features(self, points_tcp_m: np.ndarray, camera: PinholeCamera, times_s: np.ndarray,
+                 dt_s: float = 1e-3) -> tuple[np.ndarray, np.ndarray]:
+        """Desired features and their rate at ``times_s`` (M,).
+
+        Parameters
+        ----------
+        points_tcp_m:
+            Gripper feature points in the TCP frame, (n, 3).
+        camera:
+            The robot camera (with its pose in the robot world).
+
+        Returns
+        -------
+        s_px, s_dot_px_s:
+            Shapes (M, 2 n), stacked ``(u_0, v_0, u_1, v_1, ...)``, pixels and pixels per second.
+        """
+        times = np.atleast_1d(np.asarray(times_s, dtype=float))
+        pts = np.asarray(points_tcp_m, dtype=float)
+
+        def project(t):
+            T, _ = self.sample(t)
+            world = np.einsum("mij,nj->mni", T[:, :3, :3], pts) + T[:, None, :3, 3]
+            return camera.project_world(world).reshape(len(t), -1)
+
+        s = project(times)
+        lo = np.maximum(times - dt_s, self.times_s[0])
+        hi = np.minimum(times + dt_s, self.times_s[-1])
+        span = np.where(hi - lo > 0, hi - lo, 1.0)
+        s_dot = (project(hi) - project(lo)) / span[:, None]
+        s_dot[(hi - lo) <= 0] = 0.0
+        return s, s_dot
+
+
+def _step_too_fast(a: GraspSample, b: GraspSample, dt: float, setup: ServoSetup) -> bool:
+    dp = float(np.linalg.norm(b.position_m - a.position_m))
+    dth = float(np.radians(rotation_angle_deg(a.rotation, b.rotation)))
+    return dp > setup.max_speed_m_s * dt + 1e-9 or dth > setup.max_angular_speed_rad_s * dt + 1e-9
+
+
+def _blend_time(a: GraspSample, b: GraspSample, setup: ServoSetup) -> float:
+    """Time a minimum-jerk blend from a to b needs at the speed limits (its peak speed is 15/8 the mean)."""
+    dp = float(np.linalg.norm(b.position_m - a.position_m))
+    dth = float(np.radians(rotation_angle_deg(a.rotation, b.rotation)))
+    return 1.875 * max(dp / setup.max_speed_m_s, dth / setup.max_angular_speed_rad_s)
+
+
+def desired_from_track(frames: Sequence[TrackFrame], model: HandModel, setup: ServoSetup,
+                       aperture_range_m: tuple[float, float],
+                       hand_camera: PinholeCamera | None = None, confirm: int = 3) -> DesiredTrajectory:
+    """The desired gripper trajectory of a posture track (see the module docstring).
+
+    Parameters
+    ----------
+    frames:
+        The track, in frame order.
+    aperture_range_m:
+        The gripper's ``(min, max)`` aperture.
+    hand_camera:
+        The glove camera; its ``camera_pose`` (if any) places it in the operator's world, otherwise
+        the setup's default pose is used.
+    confirm:
+        A fast step is a jump to a new place when the next ``confirm`` tracked samples stay there;
+        otherwise the fast samples are outliers, dropped and bridged.
+
+    Raises
+    ------
+    DesiredTrajectoryError
+        If the track has no frame with a usable posture.
+    """
+    if not frames:
+        raise DesiredTrajectoryError("the track is empty; track a glove video first (handservo track)")
+    times = np.array([f.time_s if np.isfinite(f.time_s) else f.frame / 30.0 for f in frames])
+    if np.any(np.diff(times) <= 0):
+        raise DesiredTrajectoryError("frame times of the track do not increase; check its 'time' fields")
+    mapping = setup.transform_handcam_to_robot(hand_camera)
+    samples = [grasp_sample(f, model, setup, mapping, aperture_range_m) for f in frames]
+    good = [i for i, s in enumerate(samples) if s is not None]
+    if not good:
+        reasons = sorted({f.reason or "no thumb/index tips" for f in frames})
+        raise DesiredTrajectoryError(
+            f"no frame of the track has a usable hand posture ({len(frames)} frames; reasons: "
+            f"{'; '.join(reasons[:3])}); check the video, calibration and hand model")
+    # 1. Outliers and jumps, by the speed limits against the last accepted sample.
+    accepted = [good[0]]
+    bridge_until = {}  # accepted sample after a jump -> the sample the blend starts from
+    k = 1
+    while k < len(good):
+        i, last = good[k], accepted[-1]
+        if not _step_too_fast(samples[last], samples[i], times[i] - times[last], setup):
+            accepted.append(i)
+            k += 1
+            continue
+        # Fast step: outliers if the following samples come back, a jump if they stay.
+        following = good[k + 1:k + 1 + confirm]
+        back = [j for j in following
+                if not _step_too_fast(samples[last], samples[j], times[j] - times[last], setup)]
+        if back:
+            k = good.index(back[0])  # drop the outliers before the return
+            continue
+        # A jump: blend from `last` to the first sample reached after the blend time.
+        t_end = times[last] + _blend_time(samples[last], samples[i], setup)
+        later = [j for j in good[k:] if times[j] >= t_end]
+        target = later[0] if later else good[-1]
+        bridge_until[target] = last
+        accepted.append(target)
+        k = good.index(target) + 1
+    # 2. Fill every frame: accepted samples as tracked, gaps bridged (or held at the ends / long gaps).
+    n = len(frames)
+    pos = np.zeros((n, 3))
+    rot = np.zeros((n, 3, 3))
+    ap = np.zeros(n)
+    src = ["held"] * n
+    for i in accepted:
+        sample = samples[i]
+        pos[i], rot[i], ap[i], src[i] = sample.position_m, sample.rotation, sample.aperture_m, "tracked"
+    first, last = accepted[0], accepted[-1]
+    pos[:first], rot[:first], ap[:first] = pos[first], rot[first], ap[first]
+    pos[last + 1:], rot[last + 1:], ap[last + 1:] = pos[last], rot[last], ap[last]
+    for a, b in zip(accepted[:-1], accepted[1:], strict=True):
+        if b == a + 1:
+            continue
+        inner = np.arange(a + 1, b)
+        gap = times[b] - times[a]
+        is_jump = bridge_until.get(b) == a
+        if gap > setup.max_gap_s and not is_jump:
+            # Too long to interpolate: hold the last pose, then blend over the last max_gap_s.
+            start = times[b] - setup.max_gap_s
+            tau = np.clip((times[inner] - start) / max(setup.max_gap_s, 1e-9), 0, 1)
+            label = np.where(times[inner] < start, "held", "bridged")
+        else:
+            tau = (times[inner] - times[a]) / gap
+            label = np.full(inner.size, "bridged")
+        sigma = min_jerk(tau)
+        pos[inner] = pos[a] + sigma[:, None] * (pos[b] - pos[a])
+        rot[inner] = slerp(np.broadcast_to(rot[a], (inner.size, 3, 3)),
+                           np.broadcast_to(rot[b], (inner.size, 3, 3)), sigma)
+        ap[inner] = ap[a] + sigma * (ap[b] - ap[a])
+        for j, lab in zip(inner, label, strict=True):
+            src[j] = str(lab)
+    return DesiredTrajectory(times, pos, rot, ap, tuple(src))

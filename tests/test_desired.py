@@ -1,0 +1,161 @@
+"""Desired gripper trajectory from a posture track: geometry, mapping, bridging, features."""
+
+import numpy as np
+import pytest
+
+from handposture.camera import PinholeCamera
+from handposture.posture import HandPosture, WristPose, rotation_angle_deg
+from handposture.track import TrackFrame
+from servo.desired import desired_from_track, grasp_sample, min_jerk, slerp
+from servo.errors import DesiredTrajectoryError, SetupFileError
+from servo.setup import load_setup
+
+APERTURE = (0.0, 0.08)
+
+
+def _frame(model, k, t_m, ok=True, fps=30.0, angles=None):
+    R = np.array([[0.0, 0.0, 1.0], [1.0, 0.0, 0.0], [0.0, 1.0, 0.0]])  # palm normal (Y) along +z cam
+    q = model.rest_rad.copy() if angles is None else angles
+    posture = HandPosture(WristPose(R, t_m), q)
+    pts, markers = posture.points_camera(model)
+    if not ok:
+        return TrackFrame(frame=k, time_s=k / fps, ok=False, reason="palm markers not found")
+    return TrackFrame(frame=k, time_s=k / fps, ok=True, posture=posture, points_camera_m=pts,
+                      markers_camera_m=markers)
+
+
+def test_grasp_sample_geometry(model):
+    setup = load_setup()
+    frame = _frame(model, 0, np.array([0.01, 0.02, 0.6]))
+    mapping = setup.transform_handcam_to_robot(None)
+    s = grasp_sample(frame, model, setup, mapping, APERTURE)
+    thumb, index = frame.points_camera_m[0, 3], frame.points_camera_m[1, 3]
+    M, R_map = mapping
+    np.testing.assert_allclose(s.position_m, M[:3, :3] @ ((thumb + index) / 2) + M[:3, 3], atol=1e-12)
+    np.testing.assert_allclose(s.rotation @ s.rotation.T, np.eye(3), atol=1e-12)
+    assert np.linalg.det(s.rotation) == pytest.approx(1.0)
+    y_cam = (index - thumb) / np.linalg.norm(index - thumb)
+    np.testing.assert_allclose(s.rotation[:, 1], R_map @ y_cam, atol=1e-12)
+    # Approach: the palm normal made orthogonal to the closing axis -> positive dot product with it.
+    palm_world = R_map @ frame.posture.wrist.rotation[:, 1]
+    assert s.rotation[:, 2] @ palm_world > 0.5
+    gap = np.linalg.norm(index - thumb) - 2 * model.tip_radius_m
+    assert s.aperture_m == pytest.approx(np.clip(gap, *APERTURE))
+
+
+def test_mapping_scale_and_offset(tmp_path, model):
+    path = tmp_path / "setup.toml"
+    path.write_text("[mapping]\nscale = 2.0\noffset_m = [1.0, 2.0, 3.0]\nrotation_deg = [0.0, 0.0, 90.0]\n"
+                    "[hand_camera]\nposition_m = [0.0, 0.0, 0.0]\nlook_at_m = [0.0, 0.0, 1.0]\n"
+                    "up = [0.0, -1.0, 0.0]\n")
+    setup = load_setup(path)
+    np.testing.assert_allclose(setup.transform_handcam_to_operator, np.eye(4), atol=1e-12)
+    M, R = setup.transform_handcam_to_robot(None)
+    p = np.array([0.1, 0.2, 0.3])
+    Rz = np.array([[0.0, -1.0, 0.0], [1.0, 0.0, 0.0], [0.0, 0.0, 1.0]])
+    np.testing.assert_allclose(M[:3, :3] @ p + M[:3, 3], [1.0, 2.0, 3.0] + 2.0 * Rz @ p, atol=1e-12)
+    np.testing.assert_allclose(R, Rz, atol=1e-12)
+    # A hand camera calibration with a pose overrides the setup's default pose.
+    T = np.eye(4)
+    T[:3, 3] = [0.5, 0.0, 0.0]
+    cam = PinholeCamera(np.array([[800.0, 0, 320], [0, 800, 240], [0, 0, 1]]), np.zeros(5), 640, 480, T)
+    M2, _ = setup.transform_handcam_to_robot(cam)
+    np.testing.assert_allclose(M2[:3, 3], [1.0, 2.0, 3.0] + 2.0 * Rz @ [0.5, 0, 0], atol=1e-12)
+
+
+def test_bad_setup_files(tmp_path):
+    path = tmp_path / "s.toml"
+    path.write_text("[mapping]\nscale = -1.0\n")
+    with pytest.raises(SetupFileError, match="mapping.scale.*positive"):
+        load_setup(path)
+    path.write_text("[mapping]\nscael = 1.0\n")
+    with pytest.raises(SetupFileError, match="mapping.scael.*unknown key"):
+        load_setup(path)
+    path.write_text("[mapping]\noffset_m = [1.0, 2.0]\n")
+    with pytest.raises(SetupFileError, match="offset_m"):
+        load_setup(path)
+    path.write_text("not = = toml")
+    with pytest.raises(SetupFileError, match="not valid TOML"):
+        load_setup(path)
+    with pytest.raises(SetupFileError, match="not found"):
+        load_setup(tmp_path / "none.toml")
+
+
+def test_gaps_are_bridged_smoothly(model):
+    setup = load_setup()
+    frames = []
+    for k in range(40):
+        t = np.array([0.0, 0.0, 0.5 + 0.002 * k])
+        frames.append(_frame(model, k, t, ok=not (10 <= k < 20)))
+    d = desired_from_track(frames, model, setup, APERTURE)
+    assert d.sources[10:20] == ("bridged",) * 10
+    assert d.sources[9] == "tracked" and d.sources[20] == "tracked"
+    # Monotone between the two good samples, on the segment joining them.
+    z = d.positions_m[9:21]
+    step = np.diff(z, axis=0)
+    direction = (z[-1] - z[0]) / np.linalg.norm(z[-1] - z[0])
+    assert np.all(step @ direction >= -1e-12)
+    np.testing.assert_allclose(np.cross(z - z[0], direction), 0, atol=1e-9)
+    # Leading frames that are not ok are held at the first good pose.
+    frames[0] = _frame(model, 0, np.zeros(3), ok=False)
+    d2 = desired_from_track(frames, model, setup, APERTURE)
+    assert d2.sources[0] == "held"
+    np.testing.assert_allclose(d2.positions_m[0], d2.positions_m[1])
+
+
+def test_outlier_dropped_and_jump_blended(model):
+    setup = load_setup()
+    base = np.array([0.0, 0.0, 0.5])
+    frames = [_frame(model, k, base) for k in range(30)]
+    frames[12] = _frame(model, 12, base + [0.1, 0.0, 0.0])  # a one-frame glitch of 10 cm
+    d = desired_from_track(frames, model, setup, APERTURE)
+    assert d.sources[12] == "bridged"
+    np.testing.assert_allclose(d.positions_m[12], d.positions_m[11], atol=1e-12)
+    # A real jump: the hand is at a new place from frame 15 on.
+    frames = [_frame(model, k, base + ([0.2, 0.0, 0.0] if k >= 15 else 0.0)) for k in range(60)]
+    d = desired_from_track(frames, model, setup, APERTURE)
+    speed = np.linalg.norm(np.diff(d.positions_m, axis=0), axis=1) / np.diff(d.times_s)
+    assert speed.max() <= setup.max_speed_m_s * 1.0001
+    assert "bridged" in d.sources[15:]
+    np.testing.assert_allclose(d.positions_m[-1] - d.positions_m[0],
+                               setup.transform_handcam_to_robot(None)[0][:3, :3] @ [0.2, 0, 0], atol=1e-12)
+
+
+def test_no_ok_frame_is_a_clear_error(model):
+    frames = [_frame(model, k, np.zeros(3), ok=False) for k in range(5)]
+    with pytest.raises(DesiredTrajectoryError, match="no frame of the track has a usable hand posture"):
+        desired_from_track(frames, model, load_setup(), APERTURE)
+
+
+def test_sample_interpolates_knots_and_features_rate(model):
+    setup = load_setup()
+    frames = [_frame(model, k, np.array([0.05 * np.sin(k / 6), 0.0, 0.5 + 0.003 * k])) for k in range(30)]
+    d = desired_from_track(frames, model, setup, APERTURE)
+    T, ap = d.sample(d.times_s)
+    np.testing.assert_allclose(T[:, :3, 3], d.positions_m, atol=1e-12)
+    assert np.all(rotation_angle_deg(T[:, :3, :3], d.rotations) < 1e-5)
+    np.testing.assert_allclose(ap, d.apertures_m, atol=1e-12)
+    K = np.array([[800.0, 0, 320], [0, 800, 240], [0, 0, 1]])
+    from robots.camera import look_at
+
+    cam = PinholeCamera(K, np.zeros(5), 640, 480, look_at([1.4, 0.0, 0.8], [0.45, 0.0, 0.2]))
+    pts = np.array([[0.0, -0.04, -0.1], [0.0, 0.04, -0.1], [0.04, 0.0, -0.1]])
+    times = np.linspace(0.1, 0.8, 9)
+    s, s_dot = d.features(pts, cam, times)
+    Ts, _ = d.sample(times)
+    world = np.einsum("mij,nj->mni", Ts[:, :3, :3], pts) + Ts[:, None, :3, 3]
+    np.testing.assert_allclose(s, cam.project_world(world).reshape(9, -1), atol=1e-9)
+    h = 1e-4
+    fd = (d.features(pts, cam, times + h)[0] - d.features(pts, cam, times - h)[0]) / (2 * h)
+    np.testing.assert_allclose(s_dot, fd, rtol=1e-3, atol=0.05)
+
+
+def test_min_jerk_and_slerp():
+    tau = np.linspace(0, 1, 11)
+    s = min_jerk(tau)
+    assert s[0] == 0 and s[-1] == 1 and np.all(np.diff(s) >= 0)
+    Ra = np.eye(3)
+    c, sn = np.cos(1.0), np.sin(1.0)
+    Rb = np.array([[c, -sn, 0], [sn, c, 0], [0, 0, 1]])
+    half = slerp(Ra, Rb, 0.5)
+    assert rotation_angle_deg(Ra, half) == pytest.approx(np.degrees(0.5))
