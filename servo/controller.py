@@ -1,0 +1,198 @@
+"""The visual servo controller as a quadratic program, in the style of pink.
+
+At each step, with the state ``q``, measured features ``s``, desired ``s*`` and rate ``ṡ*``
+(:class:`~servo.controller_state.ControlState`), the controller solves
+
+.. math::
+
+    \\min_{\\dot q} \\sum_{\\text{tasks}} w_k \\| J_k \\dot q - b_k \\|^2
+    \\quad \\text{s.t.} \\quad l_j \\le A_j \\dot q \\le u_j \\ (\\text{limits}),
+    \\quad lb \\le \\dot q \\le ub
+
+where the default tasks are the feature task (``J = ds/dq``, ``b = ṡ* - λ (s - s*)``), a low-weight
+posture task and damping, and the default limits are joint velocity, joint position over the next
+step, and the field of view over the next step. Tasks give ``(H, c)``, limits give bounds; the
+controller only adds them up (:meth:`QPController.build`), and hands them to a back end
+(:mod:`servo.qp_backends`; OSQP kept between steps by default). :meth:`QPController.problem` returns the
+same QP as a :class:`qpsolvers.Problem`.
+
+Safe fallbacks, never an exception in the loop: if the solve fails or the QP is infeasible, the
+soft limits (the field of view) are relaxed and the QP solved again (status ``relaxed_fov``); if that
+fails too the command is zero velocity (``stopped``). The status is returned with the command.
+
+>>> features = GripperPointFeatures(arm, scene.camera, "3")
+>>> ctrl = QPController.default(features, dt_s=0.01)          # or solver="daqp", any qpsolvers name
+>>> out = ctrl.step(q, s_measured_px, s_star_px, s_star_dot_px_s)
+>>> out.q_dot, out.status, out.step_time_s
+"""
+
+from __future__ import annotations
+
+import time
+
+import numpy as np
+import qpsolvers
+
+from .controller_state import ControlOutput, ControlState, SolveStatus
+from .errors import ControllerConfigError
+from .features import GripperPointFeatures
+from .limits import ConfigurationLimit, FieldOfViewLimit, Limit, VelocityLimit
+from .qp_backends import make_backend, to_problem
+from .tasks import DampingTask, FeatureTask, PostureTask
+
+
+class QPController:
+    """QP visual servo controller (see the module docstring).
+
+    Parameters
+    ----------
+    features:
+        The gripper feature model (arm, robot camera, point set).
+    tasks:
+        Objects with ``compute_qp_objective(state) -> (H, c)`` (``H`` a matrix or a scalar times I).
+    limits:
+        :class:`~servo.limits.Limit` objects.
+    dt_s:
+        Control period, seconds.
+    solver:
+        Back-end name (``"osqp"`` default, ``"daqp"``, any qpsolvers solver, ``"qpsolvers:<name>"``).
+    solver_options:
+        Keyword options passed to the back end.
+    """
+
+    def __init__(self, features: GripperPointFeatures, tasks, limits, dt_s: float, solver: str = "osqp",
+                 solver_options: dict | None = None):
+        if not dt_s > 0:
+            raise ControllerConfigError(f"control period dt_s must be positive, got {dt_s}")
+        self.features = features
+        self.tasks = list(tasks)
+        self.limits: list[Limit] = list(limits)
+        self.state = ControlState(features, dt_s)
+        self.backend = make_backend(solver, **(solver_options or {}))
+        self.solver = solver
+        nq = features.nq
+        self._box = [lim for lim in self.limits if lim.is_box]
+        self._rows = [lim for lim in self.limits if not lim.is_box]
+        sizes = [lim.rows(nq) for lim in self._rows]
+        self._slices = []
+        start = 0
+        for size in sizes:
+            self._slices.append(slice(start, start + size))
+            start += size
+        m = start
+        self._soft = np.zeros(m, dtype=bool)
+        for lim, sl in zip(self._rows, self._slices, strict=True):
+            self._soft[sl] = lim.soft
+        self.P = np.zeros((nq, nq))
+        self.c = np.zeros(nq)
+        self.A = np.zeros((m, nq))
+        self.lower = np.zeros(m)
+        self.upper = np.zeros(m)
+        self.lb = np.zeros(nq)
+        self.ub = np.zeros(nq)
+        self._diag = self.P.reshape(-1)[:: nq + 1]
+        self._zero = np.zeros(nq)
+
+    @classmethod
+    def default(cls, features: GripperPointFeatures, dt_s: float, gain: float = 10.0,
+                posture_weight: float = 1e-3, posture_gain: float = 1.0, damping: float = 1e-4,
+                fov_margin_px: float = 20.0, solver: str = "osqp", solver_options: dict | None = None,
+                q_ref: np.ndarray | None = None) -> QPController:
+        """The controller of the issue: feature + posture + damping tasks; velocity, position, FoV limits."""
+        arm = features.arm
+        tasks = [FeatureTask(gain=gain),
+                 PostureTask(arm.q_rest if q_ref is None else q_ref, gain=posture_gain,
+                             weight=posture_weight),
+                 DampingTask(damping)]
+        limits = [VelocityLimit(arm.limits.velocity_rad_s),
+                  ConfigurationLimit(arm.limits.lower_rad, arm.limits.upper_rad),
+                  FieldOfViewLimit(features.camera, features.n_points, margin_px=fov_margin_px)]
+        return cls(features, tasks, limits, dt_s, solver=solver, solver_options=solver_options)
+
+    # ------------------------------------------------------------------ building
+    def set_state(self, q, s_px, s_star_px, s_star_dot_px_s) -> None:
+        """Update the features at ``q`` and store the step's inputs (``s_px=None``: the model features)."""
+        st = self.state
+        st.q[:] = q
+        self.features.update(st.q)
+        st.s_px[:] = self.features.s_px if s_px is None else s_px
+        st.s_star_px[:] = s_star_px
+        if s_star_dot_px_s is None:
+            st.s_star_dot_px_s[:] = 0.0
+        else:
+            st.s_star_dot_px_s[:] = s_star_dot_px_s
+
+    def build(self) -> None:
+        """Add up the tasks' ``(H, c)`` and the limits' bounds into the controller's QP buffers."""
+        st = self.state
+        P, c = self.P, self.c
+        P[:] = 0.0
+        c[:] = 0.0
+        for task in self.tasks:
+            H, g = task.compute_qp_objective(st)
+            if np.ndim(H) == 0:
+                self._diag += H
+            else:
+                P += H
+            c += g
+        lb, ub = self.lb, self.ub
+        lb[:] = -np.inf
+        ub[:] = np.inf
+        for lim in self._box:
+            _, lo, hi = lim.compute_bounds(st)
+            np.maximum(lb, lo, out=lb)
+            np.minimum(ub, hi, out=ub)
+        bad = lb > ub
+        if bad.any():                                   # e.g. a joint already past its limit
+            mid = 0.5 * (lb[bad] + ub[bad])
+            lb[bad] = mid
+            ub[bad] = mid
+        for lim, sl in zip(self._rows, self._slices, strict=True):
+            A, lo, hi = lim.compute_bounds(st)
+            self.A[sl] = A
+            self.lower[sl] = lo
+            self.upper[sl] = hi
+
+    def problem(self) -> qpsolvers.Problem:
+        """The QP of the current state as a :class:`qpsolvers.Problem` (call :meth:`build` first)."""
+        return to_problem(self.P, self.c, self.A, self.lower, self.upper, self.lb, self.ub)
+
+    # ------------------------------------------------------------------ solving
+    def solve(self) -> tuple[np.ndarray, SolveStatus, float]:
+        """Solve the built QP with the fallbacks of the module docstring: ``(q̇, status, solve seconds)``."""
+        t0 = time.perf_counter()
+        x = self.backend.solve(self.P, self.c, self.A, self.lower, self.upper, self.lb, self.ub)
+        if x is not None:
+            return x, SolveStatus.SOLVED, time.perf_counter() - t0
+        if self._soft.any():
+            lower, upper = self.lower.copy(), self.upper.copy()
+            lower[self._soft] = -np.inf
+            upper[self._soft] = np.inf
+            x = self.backend.solve(self.P, self.c, self.A, lower, upper, self.lb, self.ub)
+            if x is not None:
+                return x, SolveStatus.RELAXED_FOV, time.perf_counter() - t0
+        return self._zero.copy(), SolveStatus.STOPPED, time.perf_counter() - t0
+
+    def step(self, q: np.ndarray, s_px: np.ndarray | None, s_star_px: np.ndarray,
+             s_star_dot_px_s: np.ndarray | None = None) -> ControlOutput:
+        """One control step: features and Jacobian at ``q``, QP build and solve.
+
+        Parameters
+        ----------
+        q:
+            Arm configuration (nq,).
+        s_px:
+            Measured features (2n,), or ``None`` to use the model projection at ``q``.
+        s_star_px, s_star_dot_px_s:
+            Desired features and rate (2n,); a ``None`` rate means zero (no feed-forward).
+
+        A point behind the camera (Jacobian undefined) gives the ``stopped`` command, not an exception.
+        """
+        t0 = time.perf_counter()
+        try:
+            self.set_state(q, s_px, s_star_px, s_star_dot_px_s)
+        except Exception:  # noqa: BLE001 - the loop must get a safe command
+            return ControlOutput(self._zero.copy(), SolveStatus.STOPPED, time.perf_counter() - t0, 0.0)
+        self.build()
+        x, status, solve_s = self.solve()
+        return ControlOutput(x, status, time.perf_counter() - t0, solve_s)

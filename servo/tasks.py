@@ -1,0 +1,111 @@
+"""Tasks of the QP controller: each gives its error and Jacobian, and so a quadratic objective.
+
+A task with error ``e(q)``, Jacobian ``J`` and weight ``w`` asks for ``J q̇ = b`` (a desired rate) and
+contributes ``w || J q̇ - b ||²`` to the objective, that is ``½ q̇ᵀ H q̇ + cᵀ q̇`` with
+``H = 2 w JᵀJ`` and ``c = -2 w Jᵀ b`` (the constant is dropped). The controller adds the ``(H, c)``
+of all its tasks.
+
+- :class:`FeatureTask`: ``J = ds/dq`` (pixels/rad), ``b = ṡ* - λ (s - s*)``: the features converge
+  to the moving target exponentially with rate ``λ``, the feed-forward ``ṡ*`` cancels the lag.
+- :class:`PostureTask`: ``J = I``, ``b = k (q_ref - q)``, a low-weight pull to a rest posture that
+  settles the redundant joints (the Panda's seventh; the rotation left free by two points).
+- :class:`DampingTask`: ``J = I``, ``b = 0``: keeps ``H`` positive definite (Levenberg-Marquardt damping).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from .controller_state import ControlState
+from .errors import ControllerConfigError
+
+
+def _positive(value: float, name: str, allow_zero: bool = False) -> float:
+    value = float(value)
+    if not (value >= 0 if allow_zero else value > 0) or not np.isfinite(value):
+        raise ControllerConfigError(f"{name} must be {'non-negative' if allow_zero else 'positive'}, "
+                                    f"got {value}")
+    return value
+
+
+class FeatureTask:
+    """Track the desired image features: ``|| J_s q̇ - (ṡ* - λ (s - s*)) ||²``, pixels.
+
+    Parameters
+    ----------
+    gain:
+        Convergence rate ``λ``, 1/s.
+    weight:
+        Objective weight (per pixel/s squared).
+    feed_forward:
+        Use ``ṡ*`` (True) or only the feedback term.
+    """
+
+    def __init__(self, gain: float = 10.0, weight: float = 1.0, feed_forward: bool = True):
+        self.gain = _positive(gain, "feature task gain")
+        self.weight = _positive(weight, "feature task weight")
+        self.feed_forward = bool(feed_forward)
+
+    def compute_error(self, state: ControlState) -> np.ndarray:
+        """``e = s - s*`` (2n,), pixels."""
+        return state.s_px - state.s_star_px
+
+    def compute_jacobian(self, state: ControlState) -> np.ndarray:
+        """``ds/dq`` (2n, nq), pixels per radian (the feature model's buffer, not a copy)."""
+        return state.features.jacobian_px
+
+    def desired_rate(self, state: ControlState) -> np.ndarray:
+        """``b = ṡ* - λ e`` (2n,), pixels per second."""
+        b = -self.gain * (state.s_px - state.s_star_px)
+        if self.feed_forward:
+            b += state.s_star_dot_px_s
+        return b
+
+    def compute_qp_objective(self, state: ControlState) -> tuple[np.ndarray, np.ndarray]:
+        """``(H, c) = (2 w JᵀJ, -2 w Jᵀ b)``."""
+        J = state.features.jacobian_px
+        Jt = (2.0 * self.weight) * J.T
+        return Jt @ J, -(Jt @ self.desired_rate(state))
+
+
+class PostureTask:
+    """Pull the joints to a reference posture: ``w || q̇ - k (q_ref - q) ||²``.
+
+    Parameters
+    ----------
+    q_ref:
+        Reference configuration (nq,), rad.
+    gain:
+        Rate ``k``, 1/s.
+    weight:
+        Objective weight, low next to the feature task.
+    """
+
+    def __init__(self, q_ref: np.ndarray, gain: float = 1.0, weight: float = 1e-3):
+        self.q_ref = np.array(q_ref, dtype=float)
+        if self.q_ref.ndim != 1 or not np.all(np.isfinite(self.q_ref)):
+            raise ControllerConfigError("posture task q_ref must be a finite 1-D configuration")
+        self.gain = _positive(gain, "posture task gain", allow_zero=True)
+        self.weight = _positive(weight, "posture task weight")
+
+    def compute_error(self, state: ControlState) -> np.ndarray:
+        """``q - q_ref`` (nq,)."""
+        return state.q - self.q_ref
+
+    def compute_jacobian(self, state: ControlState) -> np.ndarray:
+        return np.eye(state.q.size)
+
+    def compute_qp_objective(self, state: ControlState) -> tuple[np.ndarray, float | np.ndarray]:
+        """``(H, c) = (2 w I, -2 w k (q_ref - q))``; ``H`` is returned as the scalar ``2 w`` times I."""
+        return 2.0 * self.weight, (2.0 * self.weight * self.gain) * (state.q - self.q_ref)
+
+
+class DampingTask:
+    """Damping ``w || q̇ ||²`` (keeps the Hessian positive definite)."""
+
+    def __init__(self, weight: float = 1e-4):
+        self.weight = _positive(weight, "damping weight")
+
+    def compute_qp_objective(self, state: ControlState) -> tuple[float, float]:
+        """``(H, c) = (2 w I, 0)``, the identity given as the scalar ``2 w``."""
+        return 2.0 * self.weight, 0.0
