@@ -113,6 +113,27 @@ class GraspSample:
     aperture_m: float
 
 
+def grasp_frame(thumb_tip_m: np.ndarray, index_tip_m: np.ndarray,
+                palm_normal: np.ndarray) -> tuple[np.ndarray, np.ndarray, float] | None:
+    """Grasp point, TCP axes and tip distance from the thumb and index tips and the palm normal.
+
+    All in one frame (the glove camera's, or the hand's). Returns ``(point (3,), rotation (3, 3)
+    with columns x, y = closing axis, z = approach, distance_m)``, or None when the tips coincide or
+    the palm normal is parallel to the closing axis.
+    """
+    gap = np.asarray(index_tip_m, dtype=float) - np.asarray(thumb_tip_m, dtype=float)
+    dist = float(np.linalg.norm(gap))
+    if not np.isfinite(dist) or dist < 1e-6:
+        return None
+    y = gap / dist
+    z = palm_normal - np.dot(palm_normal, y) * y
+    if np.linalg.norm(z) < 1e-6:
+        return None
+    z = z / np.linalg.norm(z)
+    point = (np.asarray(thumb_tip_m) + np.asarray(index_tip_m)) / 2
+    return point, np.column_stack([np.cross(y, z), y, z]), dist
+
+
 def grasp_sample(frame: TrackFrame, model: HandModel, setup: ServoSetup,
                  transform_handcam_to_robot: tuple[np.ndarray, np.ndarray],
                  aperture_range_m: tuple[float, float]) -> GraspSample | None:
@@ -120,20 +141,12 @@ def grasp_sample(frame: TrackFrame, model: HandModel, setup: ServoSetup,
     if not frame.ok or frame.points_camera_m is None or frame.posture is None:
         return None
     M, R_map = transform_handcam_to_robot
-    thumb, index = frame.points_camera_m[0, 3], frame.points_camera_m[1, 3]
-    gap = index - thumb
-    dist = float(np.linalg.norm(gap))
-    if not np.isfinite(dist) or dist < 1e-6:
+    found = grasp_frame(frame.points_camera_m[0, 3], frame.points_camera_m[1, 3],
+                        frame.posture.wrist.rotation[:, 1])
+    if found is None:
         return None
-    y = gap / dist
-    palm_normal = frame.posture.wrist.rotation[:, 1]
-    z = palm_normal - np.dot(palm_normal, y) * y
-    if np.linalg.norm(z) < 1e-6:
-        return None
-    z /= np.linalg.norm(z)
-    x = np.cross(y, z)
-    R_cam = np.column_stack([x, y, z])
-    position = M[:3, :3] @ ((thumb + index) / 2) + M[:3, 3]
+    point_cam, R_cam, dist = found
+    position = M[:3, :3] @ point_cam + M[:3, 3]
     aperture = setup.scale * (dist - 2 * model.tip_radius_m + setup.aperture_margin_m)
     aperture = float(np.clip(aperture, aperture_range_m[0], aperture_range_m[1]))
     return GraspSample(position, R_map @ R_cam, aperture)
