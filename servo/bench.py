@@ -19,6 +19,7 @@ from .errors import UsageError
 
 #: Section name -> module implementing it, in the order the sections run.
 SECTIONS: dict[str, str] = {
+    "servo": "servo.bench_servo",
     "render": "servo.bench_render",
 }
 
