@@ -1,0 +1,47 @@
+"""Demonstrations are made backwards from the grasp: forwards through the mapping they land on it."""
+
+import numpy as np
+import pytest
+
+from handposture.camera import PinholeCamera
+from handposture.track import TrackFrame
+from servo.demonstration import make_demonstration
+from servo.desired import desired_from_track
+from servo.errors import DesiredTrajectoryError
+from servo.setup import load_setup
+
+CAM = PinholeCamera(np.array([[800.0, 0, 319.5], [0, 800.0, 239.5], [0, 0, 1]]), np.zeros(5), 640, 480)
+
+
+def _grasp(x, y, z=0.06):
+    G = np.eye(4)
+    G[:3, :3] = np.diag([1.0, -1.0, -1.0])  # approach down, closing along world -y
+    G[:3, 3] = [x, y, z]
+    return G
+
+
+def _truth_frames(model, seq):
+    fingers, markers = seq.points_camera(model)
+    return [TrackFrame(frame=i, time_s=seq.time_s(i), ok=True, posture=seq.posture(i),
+                       points_camera_m=fingers[i], markers_camera_m=markers[i]) for i in range(len(seq))]
+
+
+@pytest.mark.parametrize("seed", [0, 1])
+def test_demonstration_maps_back_onto_the_desired_poses(model, seed):
+    setup = load_setup()
+    G = _grasp(0.5, 0.05 * seed)
+    demo = make_demonstration(model, CAM, setup, G, 0.07, np.random.default_rng(seed))
+    desired = desired_from_track(_truth_frames(model, demo.sequence), model, setup, (0.0, 0.08), CAM)
+    assert set(desired.sources) == {"tracked"}
+    np.testing.assert_allclose(desired.positions_m, demo.transform_tcp_to_world[:, :3, 3], atol=1e-9)
+    np.testing.assert_allclose(desired.rotations, demo.transform_tcp_to_world[:, :3, :3], atol=1e-9)
+    # It ends at the grasp, with the pinch open until closing time and closed at the end.
+    np.testing.assert_allclose(desired.positions_m[-1], G[:3, 3], atol=1e-9)
+    before = desired.times_s < demo.closing_time_s
+    np.testing.assert_allclose(desired.apertures_m[before], 0.07, atol=1e-3)
+    assert desired.apertures_m[-1] < 0.005
+
+
+def test_demonstration_out_of_view_is_a_clear_error(model):
+    with pytest.raises(DesiredTrajectoryError, match="glove camera"):
+        make_demonstration(model, CAM, load_setup(), _grasp(1.5, 0.8), 0.07, np.random.default_rng(0))
