@@ -140,6 +140,14 @@ def _normalize(v: np.ndarray) -> np.ndarray:
     return v / np.where(n > 1e-12, n, 1.0)
 
 
+def _fit_colour(bgr: np.ndarray) -> np.ndarray:
+    """Scale colours (..., 3) whose brightest channel exceeds 255 down to 255, keeping the hue
+    (clipping each channel alone would shift it), and clip below at 0."""
+    bgr = np.maximum(np.asarray(bgr, float), 0.0)
+    peak = bgr.max(axis=-1, keepdims=True)
+    return bgr * np.minimum(1.0, 255.0 / np.maximum(peak, 1e-9))
+
+
 def _hsv_hue(rgb: np.ndarray) -> np.ndarray:
     """OpenCV hue (0..180) of sRGB colours (..., 3)."""
     px = np.asarray(rgb, np.uint8).reshape(-1, 1, 3)
@@ -431,7 +439,7 @@ class GloveRenderer:
             e = nbs[:, :2].copy()
             small = np.linalg.norm(e, axis=-1) < 0.3
             e[small] = [-0.45, -0.6]
-            return np.clip(cols, 0, 255), e
+            return _fit_colour(cols), e
 
         tip_cols, tip_e = sphere_layers(tips, self._tip_bgr, 255.0)
         mk_cols, mk_e = sphere_layers(markers, np.broadcast_to(self._marker_bgr, (3, 3)), 255.0)
@@ -463,7 +471,7 @@ class GloveRenderer:
             lam = amb + kd * np.clip(normals_c @ light, 0.0, None)
             hv = _normalize(light - _normalize(verts_c.mean(axis=0)))
             sp = 25.0 * np.clip(normals_c @ hv, 0.0, None) ** 20
-            cols = np.clip(gain * (lam[:, None] * self._glove_bgr + sp[:, None]), 0, 255).tolist()
+            cols = _fit_colour(gain * (lam[:, None] * self._glove_bgr + sp[:, None])).tolist()
             for k in np.flatnonzero(visible_face):
                 palm_polys.append(uv_palm[faces[k]])
                 palm_cols.append(cols[k])
@@ -503,7 +511,7 @@ class GloveRenderer:
         img = cv2.convertScaleAbs(self._background, alpha=gain)
         labels = np.zeros((cam.height_px, cam.width_px), np.uint8)
         line = self._line
-        cap_cols = np.clip(cap_col, 0, 255).tolist()
+        cap_cols = _fit_colour(cap_col).tolist()
         for _, _, kind, idx in items:
             if kind == 0:
                 pl = polys[idx]

@@ -242,7 +242,7 @@ def _base_wrist(model: HandModel, camera: PinholeCamera, rng: np.random.Generato
     """A base wrist pose: back of the hand to the camera, fingers up, randomly tilted, centred."""
     tilt = rotation_from_vector(np.radians(rng.uniform(-tilt_deg, tilt_deg, size=3)))
     R = tilt @ BASE_VIEW_ROTATION
-    depth = rng.uniform(0.36, 0.48) * camera.fx / 620.0
+    depth = rng.uniform(0.34, 0.46) * camera.fx / 620.0
     centre_hand = np.array([0.09, 0.0, -0.005])  # about the middle of an open hand in Rc
     target = np.array([rng.uniform(-0.03, 0.03), rng.uniform(-0.02, 0.02), depth])
     return R, target - R @ centre_hand
