@@ -184,6 +184,7 @@ class GloveRenderer:
         self._tip_bgr = np.array([f.tip_color_rgb[::-1] for f in model.fingers], float)
         self._glove_bgr = np.asarray(model.glove_color_rgb[::-1], float)
         self._marker_bgr = np.asarray(model.marker_color_rgb[::-1], float)
+        self._sphere_bgr = np.concatenate([self._tip_bgr, np.tile(self._marker_bgr, (3, 1))])
         self._palm_half_m = max(float(-np.mean(model.markers_hand_m[:, 1])), 0.5 * model.phalanx_radius_m)
         self._build_pieces()
         # Lighting: a key light from above-left-front, wandering slowly.
@@ -441,8 +442,8 @@ class GloveRenderer:
             e[small] = [-0.45, -0.6]
             return _fit_colour(cols), e
 
-        tip_cols, tip_e = sphere_layers(tips, self._tip_bgr, 255.0)
-        mk_cols, mk_e = sphere_layers(markers, np.broadcast_to(self._marker_bgr, (3, 3)), 255.0)
+        sph_cols, sph_e = sphere_layers(np.concatenate([tips, markers]), self._sphere_bgr, 255.0)
+        tip_cols, tip_e, mk_cols, mk_e = sph_cols[:5], sph_e[:5], sph_cols[5:], sph_e[5:]
         s_scales = np.array([1.0, 0.72, 0.42, 0.16])
         s_offs = np.array([0.0, 0.22, 0.4, 0.55])
 
@@ -492,8 +493,8 @@ class GloveRenderer:
         # (the visible faces of a convex slab do not overlap in the image: no order among them)
 
         # --- draw list: (group, -depth, kind, index); group 0 behind the palm, 1 palm, 2 in front
-        piece_front = in_front_of_palm(mid)
-        tip_front = in_front_of_palm(tips)
+        front = in_front_of_palm(np.concatenate([mid, tips]))
+        piece_front, tip_front = front[:P], front[P:]
         items = []
         for p in np.flatnonzero(piece_ok):
             items.append((2 if piece_front[p] else 0, -mid[p, 2], 0, int(p)))

@@ -338,13 +338,14 @@ def _wave_sequence(model, camera, t_s, rng):
 
 def _wander_sequence(model, camera, t_s, rng):
     lo, hi = _limits(model)
-    mid, half = (lo + hi) / 2, (hi - lo) / 2
-    # Fingers: around a relaxed mid-flexion, up to 85 % of the half range.
+    mid = (lo + hi) / 2
+    # Fingers: abduction about rest; flexion mostly open (2 % to 54 % of the range), so tips are
+    # seen most of the time and hidden now and then (seen from the back, a bent finger hides its tip).
     centre = mid.copy()
     centre[:, 0] = model.rest_rad[:, 0]
     reach = np.minimum(centre - lo, hi - centre) * 0.85
-    reach[:, 1:] = half[:, 1:] * 0.85
-    centre[:, 1:] = mid[:, 1:]
+    centre[:, 1:] = lo[:, 1:] + 0.28 * (hi - lo)[:, 1:]
+    reach[:, 1:] = 0.26 * (hi - lo)[:, 1:]
     q = centre + reach * _smooth_noise(rng, t_s, (5, 3), 1.2)
     R0, t0 = _base_wrist(model, camera, rng, tilt_deg=10.0)
     w = np.radians(35.0) * _smooth_noise(rng, t_s, (3,), 2.0)
