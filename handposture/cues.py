@@ -1,0 +1,544 @@
+"""Glove cues: colour segmentation, blob scoring and windowed tracking of the 5 tips and 3 palm dots.
+
+Colours come from the hand model. A pixel belongs to tip ``k`` when, in OpenCV's HSV (H in 0..180,
+S and V in 0..255),
+
+.. math::
+
+    d_H(H, H_k) \\le \\tau_k, \\qquad S \\ge S_{min,k}, \\qquad V \\ge V_{min},
+
+with the circular hue distance ``d_H`` and a tolerance ``tau_k`` of 45 % of the hue distance to the
+nearest other tip colour (capped), so neighbouring colours never share a pixel. A pixel is a palm-dot
+pixel when it is unsaturated and bright (``S <= S_max``, ``V >= V_seed``); the dot is then re-grown at
+a lower, local threshold halfway between the surrounding glove and the dot's peak, so that the
+shaded side of the sphere is included and the centroid is not pulled towards the light.
+
+Every connected blob in a search window is scored (``score`` in 0..1, the product of)
+
+* area against the expected area ``pi r^2`` (``r`` from the predicted depth, if known),
+* fill ratio ``area / (pi (max(w, h) / 2)^2)`` (a disk fills ~1, streaks and clutter less),
+* distance to the predicted position relative to the window,
+* for palm dots, darkness of the ring around the blob (a dot sits on the dark glove; highlights on
+  coloured tips and the bright background do not),
+
+and the best blob above :data:`MIN_SCORE` is the cue, its centroid the sub-pixel position (pixel
+centres at integer coordinates, as in :mod:`handposture.camera`) and its score the confidence.
+
+Search is windowed: each cue is looked for in a square around its prediction whose half-size grows
+when the cue is lost; only when the palm is lost is the whole frame searched. The three identical palm
+dots are labelled by their previous positions when there are any, otherwise by the winding of the
+image triangle (the dots sit on the back of the hand, so the camera sees the model triangle with one
+orientation) and by the side-length ratios of the scalene triangle.
+"""
+
+from __future__ import annotations
+
+import itertools
+from dataclasses import dataclass, field
+
+import cv2
+import numpy as np
+
+from .errors import TrackingError
+from .model import FINGER_NAMES, HandModel
+
+#: Blobs scoring below this are rejected.
+MIN_SCORE = 0.15
+
+#: Cue order of a :class:`CueSet`: the three palm dots, then the five tips thumb..little.
+CUE_ORDER: tuple[str, ...] = ("palm0", "palm1", "palm2") + FINGER_NAMES
+
+
+def _hsv(rgb: np.ndarray) -> np.ndarray:
+    bgr = np.uint8([[np.clip(np.round(np.asarray(rgb, float)[::-1]), 0, 255)]])
+    return cv2.cvtColor(bgr, cv2.COLOR_BGR2HSV)[0, 0].astype(float)
+
+
+def _hue_distance(a: float, b: float) -> float:
+    d = abs(a - b) % 180.0
+    return min(d, 180.0 - d)
+
+
+@dataclass(frozen=True)
+class CueColors:
+    """Segmentation thresholds derived from the model's colours (OpenCV HSV units).
+
+    Attributes
+    ----------
+    tip_ranges:
+        Per tip, a tuple of one or two ``(lower, upper)`` HSV bounds for ``cv2.inRange`` (two when
+        the hue interval wraps past 0, as for red).
+    tip_hue, tip_tolerance:
+        Per tip, hue centre and half-width (0..180 scale).
+    white_max_saturation, white_seed_value, min_value:
+        Palm-dot thresholds and the darkest pixel any cue may have.
+    glove_value:
+        The glove's V, the darkness expected around a palm dot.
+    """
+
+    tip_ranges: tuple
+    tip_hue: np.ndarray
+    tip_tolerance: np.ndarray
+    white_max_saturation: float
+    white_seed_value: float
+    min_value: float
+    glove_value: float
+
+
+def cue_colors(model: HandModel, path: str | None = None) -> CueColors:
+    """Thresholds from the model's colours; raises :class:`TrackingError` for colours that cannot work.
+
+    The tip colours must be saturated (S >= 35 %) and their hues at least 12 degrees apart, the
+    palm markers nearly white (S <= 25 %, V >= 60 %), and the glove darker than half the markers.
+    """
+    where = f"{path}: " if path else ""
+    tips = [_hsv(f.tip_color_rgb) for f in model.fingers]
+    marker = _hsv(model.marker_color_rgb)
+    glove = _hsv(model.glove_color_rgb)
+    for f, hsv in zip(model.fingers, tips, strict=True):
+        if hsv[1] < 0.35 * 255:
+            raise TrackingError(
+                f"{where}key 'fingers.{f.name}.tip_color': colour {f.tip_color_rgb.astype(int).tolist()} "
+                f"is too grey (saturation {hsv[1] / 2.55:.0f} %) to be segmented by hue; "
+                "use a saturated colour (>= 35 %)")
+        if hsv[2] < 0.3 * 255:
+            raise TrackingError(
+                f"{where}key 'fingers.{f.name}.tip_color': colour is too dark to tell from the glove")
+    tol = []
+    for i, (f, hsv) in enumerate(zip(model.fingers, tips, strict=True)):
+        others = [_hue_distance(hsv[0], o[0]) for j, o in enumerate(tips) if j != i]
+        nearest = min(others)
+        if nearest < 6.0:
+            j = [k for k in range(5) if k != i][int(np.argmin(others))]
+            raise TrackingError(
+                f"{where}keys 'fingers.{f.name}.tip_color' and 'fingers.{FINGER_NAMES[j]}.tip_color': "
+                f"hues are only {2 * nearest:.0f} degrees apart; tip colours must differ by >= 12 degrees "
+                "of hue so that each tip can be told from the others")
+        tol.append(min(0.45 * nearest, 12.0))
+    if marker[1] > 0.25 * 255 or marker[2] < 0.6 * 255:
+        raise TrackingError(
+            f"{where}key 'palm.marker_color': {model.marker_color_rgb.astype(int).tolist()} is not "
+            "white enough (needs saturation <= 25 % and value >= 60 %) to be told from the tips")
+    if glove[2] > 0.5 * marker[2]:
+        raise TrackingError(
+            f"{where}key 'glove.color': the glove must be dark (value below half the markers') so "
+            "the white dots and the tips stand out against it")
+    ranges = []
+    for hsv, t in zip(tips, tol, strict=True):
+        s_min = max(70.0, 0.45 * hsv[1])
+        lo, hi = hsv[0] - t, hsv[0] + t
+        parts = []
+        if lo < 0:
+            parts.append(((0, s_min, 25), (hi, 255, 255)))
+            parts.append(((180 + lo, s_min, 25), (180, 255, 255)))
+        elif hi > 179:
+            parts.append(((lo, s_min, 25), (180, 255, 255)))
+            parts.append(((0, s_min, 25), (hi - 180, 255, 255)))
+        else:
+            parts.append(((lo, s_min, 25), (hi, 255, 255)))
+        ranges.append(tuple((np.array(a, float), np.array(b, float)) for a, b in parts))
+    return CueColors(
+        tip_ranges=tuple(ranges), tip_hue=np.array([h[0] for h in tips]), tip_tolerance=np.array(tol),
+        white_max_saturation=70.0, white_seed_value=max(0.78 * marker[2], glove[2] + 60),
+        min_value=25.0, glove_value=float(glove[2]))
+
+
+# ---------------------------------------------------------------------- results
+@dataclass(frozen=True)
+class CueSet:
+    """The cues of one frame.
+
+    Attributes
+    ----------
+    uv_px:
+        Shape (8, 2): palm dots 0..2 (in ``palm.markers`` order) then tips thumb..little; NaN where
+        not seen.
+    seen:
+        Shape (8,), bool.
+    confidence:
+        Shape (8,), blob score in 0..1 (0 when not seen).
+    radius_px:
+        Shape (8,), equivalent radius ``sqrt(area / pi)`` of the blob (NaN when not seen).
+    full_frame:
+        Whether the whole frame was searched for this frame.
+    """
+
+    uv_px: np.ndarray
+    seen: np.ndarray
+    confidence: np.ndarray
+    radius_px: np.ndarray
+    full_frame: bool = False
+
+    @property
+    def palm_uv_px(self) -> np.ndarray:
+        return self.uv_px[:3]
+
+    @property
+    def tip_uv_px(self) -> np.ndarray:
+        return self.uv_px[3:]
+
+    @property
+    def palm_seen(self) -> np.ndarray:
+        return self.seen[:3]
+
+    @property
+    def tip_seen(self) -> np.ndarray:
+        return self.seen[3:]
+
+    @staticmethod
+    def empty() -> CueSet:
+        return CueSet(np.full((8, 2), np.nan), np.zeros(8, bool), np.zeros(8), np.full(8, np.nan))
+
+
+@dataclass
+class CuePrediction:
+    """Where to look: predicted positions (8, 2) (NaN = unknown) and expected radii (8,) in pixels."""
+
+    uv_px: np.ndarray
+    radius_px: np.ndarray = field(default_factory=lambda: np.full(8, np.nan))
+
+
+@dataclass(frozen=True)
+class _Blob:
+    uv: np.ndarray
+    area: float
+    score: float
+
+
+# ---------------------------------------------------------------------- detector
+class CueDetector:
+    """Finds the eight cues in BGR frames, searching small windows near predictions.
+
+    Parameters
+    ----------
+    model:
+        The hand model (colours and marker geometry).
+    image_size:
+        ``(width_px, height_px)``.
+    window_px:
+        Minimal half-size of a search window.
+    max_window_px:
+        Half-size beyond which a lost cue is searched in the whole frame instead.
+    """
+
+    def __init__(self, model: HandModel, image_size: tuple[int, int], window_px: int = 14,
+                 max_window_px: int = 120, colors: CueColors | None = None):
+        self.model = model
+        self.colors = colors or cue_colors(model)
+        self.width, self.height = int(image_size[0]), int(image_size[1])
+        self.window_px = int(window_px)
+        self.max_window_px = int(max_window_px)
+        m = model.markers_hand_m
+        self._model_sides = np.array([np.linalg.norm(m[1] - m[2]), np.linalg.norm(m[2] - m[0]),
+                                      np.linalg.norm(m[0] - m[1])])
+        # Sign of the triangle's winding seen from the back of the hand (-Y side): the camera looks
+        # along +Y there, so the image winding (y down) is that of the model triangle in (X, Z)
+        # viewed from -Y.
+        a, b = m[1] - m[0], m[2] - m[0]
+        self._model_winding = np.sign(np.cross(a, b)[1])
+
+    # -------------------------------------------------------------- segmentation
+    def _window(self, uv: np.ndarray, half: float) -> tuple[int, int, int, int]:
+        u0 = int(max(0, np.floor(uv[0] - half)))
+        v0 = int(max(0, np.floor(uv[1] - half)))
+        u1 = int(min(self.width, np.ceil(uv[0] + half) + 1))
+        v1 = int(min(self.height, np.ceil(uv[1] + half) + 1))
+        return u0, v0, u1, v1
+
+    def _tip_mask(self, hsv: np.ndarray, k: int) -> np.ndarray:
+        parts = self.colors.tip_ranges[k]
+        mask = cv2.inRange(hsv, parts[0][0], parts[0][1])
+        if len(parts) > 1:
+            mask |= cv2.inRange(hsv, parts[1][0], parts[1][1])
+        return mask
+
+    def _white_mask(self, hsv: np.ndarray) -> np.ndarray:
+        c = self.colors
+        return cv2.inRange(hsv, (0, 0, c.white_seed_value), (180, c.white_max_saturation, 255))
+
+    def _blobs(self, mask: np.ndarray, offset: tuple[int, int], predicted: np.ndarray | None,
+               radius: float, window: float, hsv: np.ndarray | None = None,
+               white: bool = False, max_blobs: int = 1) -> list[_Blob]:
+        n, labels, stats, centroids = cv2.connectedComponentsWithStats(mask, connectivity=8)
+        if n <= 1:
+            return []
+        areas = stats[1:, cv2.CC_STAT_AREA].astype(float)
+        w = stats[1:, cv2.CC_STAT_WIDTH].astype(float)
+        h = stats[1:, cv2.CC_STAT_HEIGHT].astype(float)
+        min_area = 3.0 if not (np.isfinite(radius) and radius > 0) else max(3.0, 0.06 * np.pi * radius**2)
+        keep = np.nonzero(areas >= min_area)[0]
+        if keep.size == 0:
+            return []
+        areas, w, h = areas[keep], w[keep], h[keep]
+        uv = centroids[1 + keep] + np.array(offset, float)
+        fill = areas / (np.pi * (np.maximum(w, h) / 2.0) ** 2)
+        s_fill = np.clip(fill / 0.75, 0.0, 1.0) ** 2
+        if np.isfinite(radius) and radius > 0:
+            ratio = np.log(areas / (np.pi * radius * radius))
+            # Partly hidden blobs are smaller: penalise small ones less than big ones.
+            s_area = np.exp(-0.5 * (np.where(ratio < 0, ratio / 1.6, ratio / 0.6)) ** 2)
+        else:
+            # No expected size: a cue is at least a few pixels across and not a big region.
+            s_area = np.where((areas < 12) | (areas > 0.02 * self.width * self.height), 0.0, 1.0)
+        if predicted is not None and np.all(np.isfinite(predicted)):
+            dist = np.linalg.norm(uv - predicted, axis=1)
+            s_dist = np.exp(-0.5 * (dist / max(window, 1.0)) ** 2)
+        else:
+            s_dist = np.ones_like(areas)
+        score = s_fill * s_area * (0.5 + 0.5 * s_dist)
+        if white and hsv is not None:
+            score = score * np.array([self._ring_darkness(hsv, stats[1 + k]) for k in keep])
+        order = np.argsort(-score)[:max_blobs]
+        return [_Blob(uv[i], float(areas[i]), float(score[i])) for i in order if score[i] >= MIN_SCORE]
+
+    def _ring_darkness(self, hsv: np.ndarray, stat: np.ndarray) -> float:
+        """1 when the ring around a blob's box is as dark as the glove, 0 when as bright as the blob."""
+        x, y, w, h = (int(s) for s in stat[:4])
+        pad = max(2, (max(w, h) + 1) // 2)
+        x0, y0 = max(0, x - pad), max(0, y - pad)
+        x1, y1 = min(hsv.shape[1], x + w + pad), min(hsv.shape[0], y + h + pad)
+        v = hsv[y0:y1, x0:x1, 2]
+        ring = np.concatenate([v[0], v[-1], v[:, 0], v[:, -1]]).astype(float)
+        if ring.size == 0:
+            return 0.0
+        dark = np.mean(ring <= 0.5 * (self.colors.white_seed_value + self.colors.glove_value))
+        return float(np.clip((dark - 0.3) / 0.5, 0.0, 1.0))
+
+    def _refine_white(self, hsv: np.ndarray, blob_uv_local: np.ndarray, radius: float) -> np.ndarray | None:
+        """Re-grow a palm dot at a local threshold; returns the centroid (local coords) or None.
+
+        In a square around the seed, the threshold is ``floor + 0.25 (peak - floor)`` with ``floor``
+        the glove's brightness on the square's border, so the whole silhouette of the shaded sphere
+        is kept. The square grows while the dot touches its border; a dot still touching it at the
+        largest size is merged with something bright, and None is returned (keep the seed blob).
+        """
+        cu, cv = int(round(blob_uv_local[0])), int(round(blob_uv_local[1]))
+        for factor in (1.6, 2.4, 3.5):
+            half = int(np.ceil(factor * radius + 3))
+            x0, y0 = max(0, cu - half), max(0, cv - half)
+            x1, y1 = min(hsv.shape[1], cu + half + 1), min(hsv.shape[0], cv + half + 1)
+            patch = hsv[y0:y1, x0:x1]
+            val = patch[..., 2]
+            ring = np.concatenate([val[0], val[-1], val[:, 0], val[:, -1]])
+            floor = float(np.percentile(ring, 30))
+            peak = float(val.max())
+            if peak - floor < 40:
+                return None
+            thr = floor + 0.25 * (peak - floor)
+            mask = ((val >= thr) & (patch[..., 1] <= self.colors.white_max_saturation + 30)).astype(np.uint8)
+            n, labels, stats, centroids = cv2.connectedComponentsWithStats(mask, connectivity=8)
+            if n <= 1:
+                return None
+            sy = min(max(cv - y0, 0), labels.shape[0] - 1)
+            sx = min(max(cu - x0, 0), labels.shape[1] - 1)
+            seed = labels[sy, sx]
+            if seed == 0:
+                seed = 1 + int(np.argmax(stats[1:, cv2.CC_STAT_AREA]))
+            x, y, w, h = stats[seed, :4]
+            inner_x = (x > 0 or x0 == 0) and (x + w < mask.shape[1] or x1 == hsv.shape[1])
+            inner_y = (y > 0 or y0 == 0) and (y + h < mask.shape[0] or y1 == hsv.shape[0])
+            touches = x == 0 or y == 0 or x + w >= mask.shape[1] or y + h >= mask.shape[0]
+            if not touches:
+                return centroids[seed] + np.array([x0, y0], float)
+            if not (inner_x and inner_y):
+                continue
+        return None
+
+    # -------------------------------------------------------------- searching
+    def find_tip(self, image_bgr: np.ndarray, k: int, predicted: np.ndarray | None, radius: float,
+                 half: float | None) -> _Blob | None:
+        """Best blob of tip ``k`` in a window of half-size ``half`` around ``predicted``.
+
+        ``half`` or ``predicted`` None: the whole frame.
+        """
+        if half is None or predicted is None or not np.all(np.isfinite(predicted)):
+            u0, v0, u1, v1 = 0, 0, self.width, self.height
+            predicted, half = None, float(max(self.width, self.height))
+        else:
+            u0, v0, u1, v1 = self._window(predicted, half)
+            if u1 - u0 < 3 or v1 - v0 < 3:
+                return None
+        hsv = cv2.cvtColor(image_bgr[v0:v1, u0:u1], cv2.COLOR_BGR2HSV)
+        blobs = self._blobs(self._tip_mask(hsv, k), (u0, v0), predicted, radius, half)
+        return blobs[0] if blobs else None
+
+    def find_whites(self, image_bgr: np.ndarray, predicted: np.ndarray | None, radius: float,
+                    half: float | None, max_blobs: int = 3, hsv: np.ndarray | None = None,
+                    origin: tuple[int, int] = (0, 0)) -> list[_Blob]:
+        """Palm-dot blobs near ``predicted`` (or in the whole frame), refined to sub-pixel centres."""
+        if hsv is None:
+            if half is None or predicted is None or not np.all(np.isfinite(predicted)):
+                u0, v0, u1, v1 = 0, 0, self.width, self.height
+                predicted, half = None, float(max(self.width, self.height))
+            else:
+                u0, v0, u1, v1 = self._window(predicted, half)
+                if u1 - u0 < 3 or v1 - v0 < 3:
+                    return []
+            hsv = cv2.cvtColor(image_bgr[v0:v1, u0:u1], cv2.COLOR_BGR2HSV)
+            origin = (u0, v0)
+        blobs = self._blobs(self._white_mask(hsv), origin, predicted, radius,
+                            half if half is not None else float(self.width), hsv=hsv, white=True,
+                            max_blobs=max_blobs)
+        out = []
+        for b in blobs:
+            r = radius if np.isfinite(radius) and radius > 0 else np.sqrt(b.area / np.pi)
+            local = b.uv - np.array(origin, float)
+            refined = self._refine_white(hsv, local, max(r, np.sqrt(b.area / np.pi)))
+            uv = b.uv if refined is None else refined + np.array(origin, float)
+            out.append(_Blob(uv, b.area, b.score))
+        return out
+
+    # -------------------------------------------------------------- palm labelling
+    def label_palm(self, uv_px: np.ndarray, previous: np.ndarray | None = None) -> np.ndarray:
+        """Order three image dots (3, 2) as the model's markers 0, 1, 2.
+
+        With ``previous`` positions (3, 2, finite), the permutation nearest them. Otherwise among the
+        three permutations whose image winding matches the back-of-hand view, the one whose side
+        lengths are proportional to the model's (least squares on log ratios).
+        """
+        uv = np.asarray(uv_px, float)
+        perms = list(itertools.permutations(range(3)))
+        if previous is not None and np.all(np.isfinite(previous)):
+            cost = [np.sum(np.linalg.norm(uv[list(p)] - previous, axis=1) ** 2) for p in perms]
+            return uv[list(perms[int(np.argmin(cost))])]
+        best, best_cost = perms[0], np.inf
+        for p in perms:
+            q = uv[list(p)]
+            a, b = q[1] - q[0], q[2] - q[0]
+            winding = np.sign(a[0] * b[1] - a[1] * b[0])
+            sides = np.array([np.linalg.norm(q[1] - q[2]), np.linalg.norm(q[2] - q[0]),
+                              np.linalg.norm(q[0] - q[1])])
+            if np.any(sides <= 0):
+                continue
+            lr = np.log(sides / self._model_sides)
+            cost = float(np.sum((lr - lr.mean()) ** 2)) + (0.0 if winding == self._winding_image else 10.0)
+            if cost < best_cost:
+                best, best_cost = p, cost
+        return uv[list(best)]
+
+    @property
+    def _winding_image(self) -> float:
+        # Seen from the -Y side with image axes (u right, v down), the model's (X, Z) winding sign
+        # turns into the opposite sign of the cross product in the image (a mirror is involved
+        # when looking at the XZ-plane from -Y, then v down flips again): net, same as cross_y.
+        return float(self._model_winding)
+
+
+class CueTracker:
+    """Windowed tracking of the eight cues from frame to frame.
+
+    Each cue is searched near its prediction (given by the caller, for instance from the posture, or
+    else extrapolated at constant velocity from the last two positions) in a window whose half-size
+    doubles every frame the cue stays lost, up to ``max_window_px``. The palm dots, when all lost, are
+    searched in the whole frame; a tip lost beyond the largest window is left unseen until the
+    posture predicts it somewhere (no full-frame search per lost tip, so a hidden tip costs little).
+    """
+
+    def __init__(self, model: HandModel, image_size: tuple[int, int], colors: CueColors | None = None,
+                 window_px: int = 14, max_window_px: int = 120):
+        self.detector = CueDetector(model, image_size, window_px, max_window_px, colors)
+        self.reset()
+
+    def reset(self) -> None:
+        self.last = np.full((8, 2), np.nan)
+        self.velocity = np.zeros((8, 2))
+        self.radius = np.full(8, np.nan)
+        self.lost = np.full(8, 1000, dtype=int)
+
+    def _half(self, i: int) -> float:
+        d = self.detector
+        r = self.radius[i] if np.isfinite(self.radius[i]) else 8.0
+        base = max(d.window_px, 2.0 * r)
+        return float(min(base * (2.0 ** min(self.lost[i], 8)), d.max_window_px))
+
+    def update(self, image_bgr: np.ndarray, prediction: CuePrediction | None = None) -> CueSet:
+        """Detect the cues of a new frame and update the tracking state."""
+        d = self.detector
+        pred = self.last + self.velocity
+        radius = self.radius.copy()
+        if prediction is not None:
+            p = np.asarray(prediction.uv_px, float)
+            good = np.all(np.isfinite(p), axis=1)
+            pred = np.where(good[:, None], p, pred)
+            r = np.asarray(prediction.radius_px, float)
+            radius = np.where(np.isfinite(r), r, radius)
+        uv = np.full((8, 2), np.nan)
+        conf = np.zeros(8)
+        rad = np.full(8, np.nan)
+        full_frame = False
+        # ---------------- palm dots
+        palm_pred = pred[:3]
+        have_pred = np.all(np.isfinite(palm_pred), axis=1)
+        r_palm = float(np.nanmean(radius[:3])) if np.any(np.isfinite(radius[:3])) else np.nan
+        found = []
+        if np.any(have_pred) and np.all(self.lost[:3] < 8):
+            for i in range(3):
+                if not have_pred[i]:
+                    continue
+                blobs = d.find_whites(image_bgr, palm_pred[i], radius[i], self._half(i), max_blobs=1)
+                if blobs:
+                    found.append((i, blobs[0]))
+            # Two dots found near the same prediction: keep the better one.
+            taken: dict[int, tuple[int, _Blob]] = {}
+            for i, b in found:
+                key = None
+                for j, (_, other) in taken.items():
+                    if np.linalg.norm(other.uv - b.uv) < 1.0:
+                        key = j
+                if key is None:
+                    taken[i] = (i, b)
+                elif b.score > taken[key][1].score:
+                    taken[key] = (i, b)
+            for i, b in taken.values():
+                uv[i], conf[i], rad[i] = b.uv, b.score, np.sqrt(b.area / np.pi)
+        if np.sum(np.isfinite(uv[:3, 0])) < 3 and not np.all(np.isfinite(uv[:3, 0])):
+            n_found = int(np.sum(np.isfinite(uv[:3, 0])))
+            if n_found < 2 or not np.all(self.lost[:3] < 8):
+                # Palm lost: search the whole frame, label by geometry (and previous positions).
+                full_frame = True
+                blobs = d.find_whites(image_bgr, None, r_palm, None, max_blobs=6)
+                uv[:3], conf[:3], rad[:3] = np.nan, 0.0, np.nan
+                if len(blobs) >= 3:
+                    triple = self._best_triple(blobs)
+                    pts = np.array([b.uv for b in triple])
+                    prev = self.last[:3] if np.all(self.lost[:3] < 3) else None
+                    labelled = d.label_palm(pts, prev)
+                    for i in range(3):
+                        j = int(np.argmin(np.linalg.norm(pts - labelled[i], axis=1)))
+                        uv[i], conf[i] = labelled[i], triple[j].score
+                        rad[i] = np.sqrt(triple[j].area / np.pi)
+        # ---------------- tips
+        for k in range(5):
+            i = 3 + k
+            if np.all(np.isfinite(pred[i])):
+                half = self._half(i)
+                blob = d.find_tip(image_bgr, k, pred[i], radius[i], half)
+            elif full_frame or self.lost[i] >= 1000:
+                blob = d.find_tip(image_bgr, k, None, radius[i], None)
+            else:
+                blob = None
+            if blob is not None:
+                uv[i], conf[i], rad[i] = blob.uv, blob.score, np.sqrt(blob.area / np.pi)
+        # ---------------- state
+        seen = np.all(np.isfinite(uv), axis=1)
+        new_vel = np.where((seen & (self.lost == 0))[:, None], uv - self.last, 0.0)
+        self.velocity = np.where(seen[:, None], new_vel, self.velocity * 0.5)
+        self.last = np.where(seen[:, None], uv, self.last)
+        self.radius = np.where(seen, rad, self.radius)
+        self.lost = np.where(seen, 0, np.minimum(self.lost + 1, 1000))
+        return CueSet(uv, seen, np.where(seen, conf, 0.0), rad, full_frame)
+
+    @staticmethod
+    def _best_triple(blobs: list[_Blob]) -> list[_Blob]:
+        """Three blobs of similar size, close together, with the best scores."""
+        best, best_cost = blobs[:3], np.inf
+        for tri in itertools.combinations(blobs, 3):
+            areas = np.array([b.area for b in tri])
+            pts = np.array([b.uv for b in tri])
+            r = np.sqrt(areas.mean() / np.pi)
+            span = max(np.linalg.norm(pts[a] - pts[b]) for a, b in ((0, 1), (1, 2), (0, 2)))
+            size_spread = np.std(np.log(areas))
+            cost = -sum(b.score for b in tri) + 2.0 * size_spread + (0.0 if span < 25 * r else 5.0)
+            if cost < best_cost:
+                best, best_cost = list(tri), cost
+        return best
