@@ -37,7 +37,7 @@ from .controller_state import ControlOutput, ControlState, SolveStatus
 from .errors import ControllerConfigError
 from .features import GripperPointFeatures
 from .limits import ConfigurationLimit, FieldOfViewLimit, Limit, VelocityLimit
-from .qp_backends import make_backend, to_problem
+from .qp_backends import INF, make_backend, to_problem
 from .tasks import DampingTask, FeatureTask, PostureTask
 
 
@@ -86,12 +86,19 @@ class QPController:
         self.P = np.zeros((nq, nq))
         self.c = np.zeros(nq)
         self.A = np.zeros((m, nq))
-        self.lower = np.zeros(m)
-        self.upper = np.zeros(m)
-        self.lb = np.zeros(nq)
-        self.ub = np.zeros(nq)
+        #: Bounds of ``[I; A] q̇``: the first nq entries bound q̇ (``lb``, ``ub`` are views), then the rows.
+        self.l = np.zeros(nq + m)
+        self.u = np.zeros(nq + m)
+        self.lb, self.ub = self.l[:nq], self.u[:nq]
+        self.lower, self.upper = self.l[nq:], self.u[nq:]
+        self._soft = np.concatenate([np.zeros(nq, dtype=bool), self._soft])
         self._diag = self.P.reshape(-1)[:: nq + 1]
         self._zero = np.zeros(nq)
+        self._matrix_tasks = []
+        self._scalar_tasks = []
+        for task in self.tasks:
+            H, _ = task.compute_qp_objective(self.state)
+            (self._scalar_tasks if np.ndim(H) == 0 else self._matrix_tasks).append(task)
 
     @classmethod
     def default(cls, features: GripperPointFeatures, dt_s: float, gain: float = 10.0,
@@ -123,30 +130,51 @@ class QPController:
             st.s_star_dot_px_s[:] = s_star_dot_px_s
 
     def build(self) -> None:
-        """Add up the tasks' ``(H, c)`` and the limits' bounds into the controller's QP buffers."""
+        """Add up the tasks' ``(H, c)`` and the limits' bounds into the controller's QP buffers.
+
+        ``P = Σ H_k`` (scalar ``H_k`` meaning ``H_k I``), ``c = Σ c_k``; box limits are intersected,
+        ``lb = max_j l_j``, ``ub = min_j u_j`` (where they cross, e.g. a joint already past its limit,
+        both are set to their mean); the other limits fill their rows of ``A``, ``lower``, ``upper``.
+        """
         st = self.state
         P, c = self.P, self.c
-        P[:] = 0.0
-        c[:] = 0.0
-        for task in self.tasks:
+        first = True
+        for task in self._matrix_tasks:
             H, g = task.compute_qp_objective(st)
-            if np.ndim(H) == 0:
-                self._diag += H
+            if first:
+                P[:] = H
+                c[:] = g
+                first = False
             else:
                 P += H
-            c += g
+                c += g
+        if first:
+            P[:] = 0.0
+            c[:] = 0.0
+        diag = 0.0
+        for task in self._scalar_tasks:
+            H, g = task.compute_qp_objective(st)
+            diag += H
+            if not (isinstance(g, float) and g == 0.0):
+                c += g
+        self._diag += diag
         lb, ub = self.lb, self.ub
-        lb[:] = -np.inf
-        ub[:] = np.inf
-        for lim in self._box:
-            _, lo, hi = lim.compute_bounds(st)
-            np.maximum(lb, lo, out=lb)
-            np.minimum(ub, hi, out=ub)
-        bad = lb > ub
-        if bad.any():                                   # e.g. a joint already past its limit
-            mid = 0.5 * (lb[bad] + ub[bad])
-            lb[bad] = mid
-            ub[bad] = mid
+        if self._box:
+            _, lo, hi = self._box[0].compute_bounds(st)
+            lb[:] = lo
+            ub[:] = hi
+            for lim in self._box[1:]:
+                _, lo, hi = lim.compute_bounds(st)
+                np.maximum(lb, lo, out=lb)
+                np.minimum(ub, hi, out=ub)
+            if (lb > ub).any():
+                bad = lb > ub
+                mid = 0.5 * (lb[bad] + ub[bad])
+                lb[bad] = mid
+                ub[bad] = mid
+        else:
+            lb[:] = -INF
+            ub[:] = INF
         for lim, sl in zip(self._rows, self._slices, strict=True):
             A, lo, hi = lim.compute_bounds(st)
             self.A[sl] = A
@@ -155,20 +183,20 @@ class QPController:
 
     def problem(self) -> qpsolvers.Problem:
         """The QP of the current state as a :class:`qpsolvers.Problem` (call :meth:`build` first)."""
-        return to_problem(self.P, self.c, self.A, self.lower, self.upper, self.lb, self.ub)
+        return to_problem(self.P, self.c, self.A, self.l, self.u)
 
     # ------------------------------------------------------------------ solving
     def solve(self) -> tuple[np.ndarray, SolveStatus, float]:
         """Solve the built QP with the fallbacks of the module docstring: ``(q̇, status, solve seconds)``."""
         t0 = time.perf_counter()
-        x = self.backend.solve(self.P, self.c, self.A, self.lower, self.upper, self.lb, self.ub)
+        x = self.backend.solve(self.P, self.c, self.A, self.l, self.u)
         if x is not None:
             return x, SolveStatus.SOLVED, time.perf_counter() - t0
         if self._soft.any():
-            lower, upper = self.lower.copy(), self.upper.copy()
-            lower[self._soft] = -np.inf
-            upper[self._soft] = np.inf
-            x = self.backend.solve(self.P, self.c, self.A, lower, upper, self.lb, self.ub)
+            lower, upper = self.l.copy(), self.u.copy()
+            lower[self._soft] = -INF
+            upper[self._soft] = INF
+            x = self.backend.solve(self.P, self.c, self.A, lower, upper)
             if x is not None:
                 return x, SolveStatus.RELAXED_FOV, time.perf_counter() - t0
         return self._zero.copy(), SolveStatus.STOPPED, time.perf_counter() - t0

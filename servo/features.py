@@ -135,11 +135,11 @@ class GripperPointFeatures:
         self._T_cw = np.ascontiguousarray(self.camera.transform_world_to_camera)
         self._K = np.ascontiguousarray(self.camera.camera_matrix)
         K = self._K
-        self._cx, self._cy = K[0, 2], K[1, 2]
+        self._c_xy = np.array([K[0, 2], K[1, 2]])
         pts = self.point_set.points_tcp_m
         n, nq = self.point_set.count, self._model.nq
         self.n_points, self.nq = n, nq
-        self._points_tcp_T = np.ascontiguousarray(pts.T)                  # (3, n)
+        self._points_tcp_h = np.vstack([pts.T, np.ones(n)])              # (4, n), homogeneous
         C = np.zeros((n, 3, 6))                                          # C_i = [I, -[p_i]x]
         C[:, :, :3] = np.eye(3)
         for i, p in enumerate(pts):
@@ -155,8 +155,9 @@ class GripperPointFeatures:
         self.jacobian_px = np.zeros((2 * n, nq))
         self._Jv = self.jacobian_px.reshape(n, 2, nq)
         self._p_c_T = np.zeros((3, n))
-        #: TCP pose (4, 4) at the last update.
+        #: TCP pose (4, 4) at the last update (a new array at each update).
         self.transform_tcp_to_world = np.eye(4)
+        self._tcp = self._data.oMf[self._frame]              # live reference, refreshed by Pinocchio
 
     @property
     def points_camera_m(self) -> np.ndarray:
@@ -193,28 +194,26 @@ class GripperPointFeatures:
             If a point is behind the camera (the Jacobian would be meaningless).
         """
         J = pin.computeFrameJacobian(self._model, self._data, q, self._frame, pin.LOCAL_WORLD_ALIGNED)
-        T = self.transform_tcp_to_world
-        T[:] = self._data.oMf[self._frame].homogeneous
+        T = self._tcp.homogeneous                            # a fresh (4, 4) array
+        self.transform_tcp_to_world = T
         T_ct = self._T_cw @ T
         R_ct = T_ct[:3, :3]
-        p_c = R_ct @ self._points_tcp_T + T_ct[:3, 3:]        # (3, n), camera frame
+        p_c = T_ct[:3] @ self._points_tcp_h                  # (3, n), camera frame
         uvw = self._K @ p_c
         z = uvw[2]
-        if z.min() <= 1e-6:
+        if min(z.tolist()) <= 1e-6:
             raise FeatureVisibilityError(
                 f"gripper feature points {np.flatnonzero(z <= 1e-6).tolist()} are behind the robot camera; "
                 "the camera does not see the gripper: check camera_pose or move the arm into view")
         uv = uvw[:2] / z
         self._s2[:] = uv.T
-        self._p_c_T[:] = p_c
+        self._p_c_T = p_c
         # Point velocity Jacobians in camera axes, (n, 3, nq).
         R6 = self._R6
-        R6[:3, :3] = T[:3, :3].T
-        R6[3:, 3:] = T[:3, :3].T
+        R6[:3, :3] = R6[3:, 3:] = T[:3, :3].T
         V = R_ct @ (self._C @ (R6 @ J)).reshape(self.n_points, 3, self.nq)
         D = self._D
-        D[:, 0, 2] = self._cx - uv[0]
-        D[:, 1, 2] = self._cy - uv[1]
+        D[:, :, 2] = self._c_xy - uv.T
         self._Jv[:] = (D / (self.depth_scale * z)[:, None, None]) @ V
 
     def project(self, transform_tcp_to_world: np.ndarray) -> np.ndarray:

@@ -82,10 +82,14 @@ class ConfigurationLimit(Limit):
         if self.lower_rad.shape != self.upper_rad.shape or np.any(self.lower_rad > self.upper_rad):
             raise ControllerConfigError("configuration limits need lower <= upper, same shapes")
         self.gain = _fraction(gain, "configuration limit")
+        self._k = None
 
     def compute_bounds(self, state: ControlState):
         k = self.gain / state.dt_s
-        return None, k * (self.lower_rad - state.q), k * (self.upper_rad - state.q)
+        if k != self._k:
+            self._k, self._k_lower, self._k_upper = k, k * self.lower_rad, k * self.upper_rad
+        kq = k * state.q
+        return None, self._k_lower - kq, self._k_upper - kq
 
 
 class FieldOfViewLimit(Limit):
@@ -116,14 +120,17 @@ class FieldOfViewLimit(Limit):
         self.s_lo = np.full(2 * n, margin - 0.5)
         self.s_hi = np.tile([camera.width_px - 0.5 - margin, camera.height_px - 0.5 - margin], n)
         self._n_rows = 2 * n
+        self._k = None
 
     def rows(self, nq: int) -> int:
         return self._n_rows
 
     def compute_bounds(self, state: ControlState):
         k = self.gain / state.dt_s
-        s = state.features.s_px
-        return state.features.jacobian_px, k * (self.s_lo - s), k * (self.s_hi - s)
+        if k != self._k:
+            self._k, self._k_lo, self._k_hi = k, k * self.s_lo, k * self.s_hi
+        ks = k * state.features.s_px
+        return state.features.jacobian_px, self._k_lo - ks, self._k_hi - ks
 
     def violations(self, s_px: np.ndarray) -> int:
         """Number of features (u or v entries) beyond the margin, for a feature vector (2n,)."""

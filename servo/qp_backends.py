@@ -2,15 +2,20 @@
 
 .. math::
 
-    \\min_x \\tfrac12 x^T P x + c^T x \\quad \\text{s.t.} \\quad l \\le A x \\le u, \\quad lb \\le x \\le ub
+    \\min_x \\tfrac12 x^T P x + c^T x \\quad \\text{s.t.} \\quad l \\le [I; A] x \\le u
 
-(two-sided rows ``A``, box ``lb, ub``). Every back end returns the solution or ``None`` (failure or
-infeasibility) and never raises in the control loop.
+given as ``solve(P, c, A, l, u)``: ``l`` and ``u`` have ``n + m`` entries, the first ``n`` bound ``x``
+itself (box), the others the ``m`` rows of ``A``. Infinite bounds are written ``±1e30``
+(:data:`INF`). Every back end returns the solution or ``None`` (failure or infeasibility) and never
+raises in the control loop.
 
 - ``"osqp"`` (default): one ``osqp.OSQP`` problem set up at the first call and then only updated
-  (``update(Px=..., q=..., Ax=..., l=..., u=...)``), warm-started from the previous solution. The
-  constraint matrix is ``[I; A]`` with a fixed dense pattern so its values can be updated in place.
-- ``"daqp"``: the dual active-set solver DAQP on the dense problem (box rows as simple bounds).
+  (``P``, ``c``, ``A`` values and bounds), warm-started from the previous solution. The constraint
+  matrix ``[I; A]`` has a fixed dense pattern so its values are updated in place. On osqp >= 1.0 the
+  compiled solver object is called directly (``update_data_vec``, ``update_data_mat``, ``solve``),
+  skipping the Python wrapper's per-call warnings and result copies, which cost more than the
+  solve itself for this 7-variable problem.
+- ``"daqp"``: the dual active-set solver DAQP on the dense problem (box rows as its simple bounds).
 - any other name of :data:`qpsolvers.available_solvers`, or ``"qpsolvers:<name>"`` to force this
   path for ``osqp``/``daqp`` too: the problem as a :class:`qpsolvers.Problem` (``G = [A; -A]``,
   ``h = [u; -l]``, ``lb``, ``ub``) through :func:`qpsolvers.solve_problem`, set up afresh each call.
@@ -18,14 +23,13 @@ infeasibility) and never raises in the control loop.
 
 from __future__ import annotations
 
-import time
-
 import numpy as np
 import qpsolvers
 
 from .errors import UnknownSolverError
 
-_INF = 1e30
+#: Magnitude standing for an infinite bound.
+INF = 1e30
 
 
 def available_backends() -> tuple[str, ...]:
@@ -34,18 +38,20 @@ def available_backends() -> tuple[str, ...]:
     return tuple(names + [f"qpsolvers:{n}" for n in names])
 
 
-def to_problem(P, c, A, lower, upper, lb, ub) -> qpsolvers.Problem:
-    """The two-sided problem as a :class:`qpsolvers.Problem` (``G = [A; -A]``, ``h = [u; -l]``).
+def to_problem(P, c, A, lower, upper) -> qpsolvers.Problem:
+    """The problem ``l <= [I; A] x <= u`` as a :class:`qpsolvers.Problem`.
 
-    Rows whose bounds are both infinite (a relaxed limit) are left out.
+    ``lb, ub`` are the first ``n`` bounds; the rows of ``A`` become ``G = [A; -A]``, ``h = [u; -l]``,
+    leaving out rows whose bounds are both infinite (a relaxed limit).
     """
+    n = P.shape[0]
+    lb, ub = lower[:n], upper[:n]
     if A is not None and A.shape[0]:
-        keep = (np.abs(upper) < _INF) | (np.abs(lower) < _INF)
-        A, lower, upper = A[keep], lower[keep], upper[keep]
+        lo, hi = lower[n:], upper[n:]
+        keep = (hi < INF) | (lo > -INF)
+        A, lo, hi = A[keep], lo[keep], hi[keep]
     if A is None or not A.shape[0]:
         return qpsolvers.Problem(P, c, lb=lb, ub=ub)
-    lo = np.maximum(lower, -_INF)
-    hi = np.minimum(upper, _INF)
     return qpsolvers.Problem(P, c, G=np.vstack([A, -A]), h=np.concatenate([hi, -lo]), lb=lb, ub=ub)
 
 
@@ -54,7 +60,7 @@ class OsqpBackend:
 
     name = "osqp"
     DEFAULTS = {"eps_abs": 1e-5, "eps_rel": 1e-5, "polishing": False, "warm_starting": True,
-                "verbose": False, "max_iter": 4000}
+                "verbose": False, "max_iter": 4000, "check_termination": 5}
 
     def __init__(self, **options):
         import osqp
@@ -62,11 +68,12 @@ class OsqpBackend:
         self._osqp = osqp
         self.options = {**self.DEFAULTS, **options}
         self._solver = None
-        self._ok = {osqp.SolverStatus.OSQP_SOLVED, osqp.SolverStatus.OSQP_SOLVED_INACCURATE}
+        self._ext = None
+        self._ok = {int(osqp.SolverStatus.OSQP_SOLVED), int(osqp.SolverStatus.OSQP_SOLVED_INACCURATE)}
         self.last_status = ""
         self.last_iterations = 0
 
-    def _setup(self, P, c, A, lower, upper, lb, ub):
+    def _setup(self, P, c, A, lower, upper):
         import scipy.sparse as sp
 
         n = P.shape[0]
@@ -75,48 +82,50 @@ class OsqpBackend:
         order = np.lexsort((rows, cols))                    # column-major, rows ascending
         self._p_rows, self._p_cols = rows[order], cols[order]
         Pu = sp.csc_matrix((P[self._p_rows, self._p_cols], (self._p_rows, self._p_cols)), shape=(n, n))
-        # [I; A] with every entry of A stored (column-major): data column j = [1, A[:, j]].
-        self._a_data = np.ones((1 + m, n))
+        # [I; A] with every entry of A stored, column-major: column j holds [1, A[:, j]].
+        self._a_data = np.ones((n, 1 + m))                  # row j = CSC data of column j
         if m:
-            self._a_data[1:] = A
+            self._a_data[:, 1:] = A.T
         indptr = np.arange(0, (1 + m) * n + 1, 1 + m)
         indices = np.concatenate([np.r_[j, n + np.arange(m)] for j in range(n)])
-        Ac = sp.csc_matrix((self._a_data.ravel(order="F"), indices, indptr), shape=(n + m, n))
-        self._l = np.empty(n + m)
-        self._u = np.empty(n + m)
-        self._fill_bounds(lower, upper, lb, ub)
+        Ac = sp.csc_matrix((self._a_data.ravel(), indices, indptr), shape=(n + m, n))
         self._solver = self._osqp.OSQP()
-        self._solver.setup(P=Pu, q=c, A=Ac, l=self._l, u=self._u, **self.options)
+        self._solver.setup(P=Pu, q=c, A=Ac, l=lower, u=upper, **self.options)
+        ext = getattr(self._solver, "_solver", None)
+        if all(hasattr(ext, a) for a in ("update_data_vec", "update_data_mat", "solve", "info", "solution")):
+            self._ext = ext
         self._m = m
 
-    def _fill_bounds(self, lower, upper, lb, ub):
-        n = lb.size
-        np.clip(lb, -_INF, _INF, out=self._l[:n])
-        np.clip(ub, -_INF, _INF, out=self._u[:n])
-        if lower is not None and lower.size:
-            np.clip(lower, -_INF, _INF, out=self._l[n:])
-            np.clip(upper, -_INF, _INF, out=self._u[n:])
-
-    def solve(self, P, c, A, lower, upper, lb, ub) -> np.ndarray | None:
+    def solve(self, P, c, A, lower, upper) -> np.ndarray | None:
         """Solve, updating the persistent problem in place; ``None`` when OSQP does not report solved."""
         try:
             if self._solver is None:
-                self._setup(P, c, A, lower, upper, lb, ub)
+                self._setup(P, c, A, lower, upper)
             else:
-                self._fill_bounds(lower, upper, lb, ub)
                 if self._m:
-                    self._a_data[1:] = A
-                self._solver.update(Px=P[self._p_rows, self._p_cols], q=c,
-                                    Ax=self._a_data.ravel(order="F"), l=self._l, u=self._u)
-            result = self._solver.solve()
-        except (ValueError, RuntimeError) as exc:
+                    self._a_data[:, 1:] = A.T
+                Px = P[self._p_rows, self._p_cols]
+                Ax = self._a_data.ravel()
+                if self._ext is not None:
+                    self._ext.update_data_vec(q=c, l=lower, u=upper)
+                    self._ext.update_data_mat(P_x=Px, P_i=None, A_x=Ax, A_i=None)
+                else:
+                    self._solver.update(Px=Px, q=c, Ax=Ax, l=lower, u=upper)
+            if self._ext is not None:
+                self._ext.solve()
+                info = self._ext.info
+                status, iterations, x = int(info.status_val), int(info.iter), self._ext.solution.x
+            else:
+                result = self._solver.solve(raise_error=False)
+                status, iterations, x = int(result.info.status_val), int(result.info.iter), result.x
+        except (ValueError, RuntimeError, TypeError) as exc:
             self.last_status = f"error: {exc}"
             return None
-        self.last_status = str(result.info.status)
-        self.last_iterations = int(result.info.iter)
-        if result.info.status_val not in self._ok or not np.all(np.isfinite(result.x)):
+        self.last_status = str(self._osqp.SolverStatus(status).name)
+        self.last_iterations = iterations
+        if status not in self._ok or not np.all(np.isfinite(x)):
             return None
-        return result.x
+        return np.array(x)
 
 
 class DaqpBackend:
@@ -131,25 +140,14 @@ class DaqpBackend:
         self.options = options
         self.last_status = ""
         self.last_iterations = 0
-        self._bu = self._bl = self._sense = None
+        self._sense = None
 
-    def solve(self, P, c, A, lower, upper, lb, ub) -> np.ndarray | None:
-        n = lb.size
-        m = 0 if A is None else A.shape[0]
-        if self._bu is None or self._bu.size != n + m:
-            self._bu, self._bl = np.empty(n + m), np.empty(n + m)
-            self._sense = np.zeros(n + m, dtype=np.int32)
-            self._A = np.zeros((m, n))
-        np.clip(ub, -_INF, _INF, out=self._bu[:n])
-        np.clip(lb, -_INF, _INF, out=self._bl[:n])
-        if m:
-            np.clip(upper, -_INF, _INF, out=self._bu[n:])
-            np.clip(lower, -_INF, _INF, out=self._bl[n:])
-            self._A[:] = A
+    def solve(self, P, c, A, lower, upper) -> np.ndarray | None:
+        if self._sense is None or self._sense.size != lower.size:
+            self._sense = np.zeros(lower.size, dtype=np.int32)
         try:
-            x, _, flag, info = self._daqp.solve(P, c, self._A, self._bu, self._bl, self._sense,
-                                                **self.options)
-        except (ValueError, RuntimeError) as exc:
+            x, _, flag, info = self._daqp.solve(P, c, A, upper, lower, self._sense, **self.options)
+        except (ValueError, RuntimeError, TypeError) as exc:
             self.last_status = f"error: {exc}"
             return None
         self.last_status = f"exitflag {flag}"
@@ -169,8 +167,8 @@ class QpsolversBackend:
         self.last_status = ""
         self.last_iterations = 0
 
-    def solve(self, P, c, A, lower, upper, lb, ub) -> np.ndarray | None:
-        problem = to_problem(P, c, A, lower, upper, lb, ub)
+    def solve(self, P, c, A, lower, upper) -> np.ndarray | None:
+        problem = to_problem(P, c, A, lower, upper)
         try:
             solution = qpsolvers.solve_problem(problem, solver=self.solver, **self.options)
         except Exception as exc:  # noqa: BLE001 - any back-end failure must become a safe command
@@ -204,10 +202,3 @@ def make_backend(name: str = "osqp", **options):
     if not generic and solver == "daqp":
         return DaqpBackend(**options)
     return QpsolversBackend(solver, **options)
-
-
-def timed_solve(backend, *args) -> tuple[np.ndarray | None, float]:
-    """``(x, seconds)`` of one back-end call."""
-    t0 = time.perf_counter()
-    x = backend.solve(*args)
-    return x, time.perf_counter() - t0
