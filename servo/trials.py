@@ -323,43 +323,59 @@ def run_trial_record(seed: int, config: TrialConfig) -> list[TrialRecord]:
         return [TrialRecord(r, None, (), None, None, scene)
                 for r in _failed(seed, config.feature_sets, str(exc), object_center_m=centre)]
     ok_rate = float(np.mean([f.ok for f in track]))
-    dt = 1.0 / config.control_rate_hz
-    times = np.arange(0.0, desired.times_s[-1] + config.settle_s + 1e-9, dt)
-    poses, apertures = desired.sample(times)
     records = []
-    try:
-        q0 = solve_tcp_pose(arm, poses[0])
-    except RobotsError as exc:
-        return [TrialRecord(r, demo, tuple(track), desired, None, scene)
-                for r in _failed(seed, config.feature_sets, str(exc), object_center_m=centre,
-                                 track_ok_rate=ok_rate, render_s=render_s, track_s=track_s)]
-    sim_config = SimulationConfig(noise_px=config.noise_px, drop_probability=config.drop_probability,
-                                  latency_s=config.latency_s, camera_rate_hz=config.camera_rate_hz,
-                                  seed=int(seed))
     for fs in config.feature_sets:
         start = time.perf_counter()
         common = dict(seed=int(seed), feature_set=fs, object_center_m=centre, track_ok_rate=ok_rate,
                       render_s=render_s, track_s=track_s)
         try:
-            traj = feature_trajectory_from_poses(scene.camera, arm.point_set(fs), times, poses, apertures)
-            log = simulate(_controller(arm, scene, fs, config), traj, q0, sim_config)
+            log = servo_desired(desired, arm, scene, fs, config, seed=int(seed))
         except (RobotsError, ServoError) as exc:
             records.append(TrialRecord(TrialResult(success=False, failed=True, reason=str(exc), **common),
                                        demo, tuple(track), desired, None, scene))
             continue
         measures = judge_grasp(log, obj, scene.table, G, demo.closing_time_s, config)
         reason = measures.pop("reason")
-        result = TrialResult(
-            success=reason is None, failed=False, reason=reason, **measures, **common,
-            feature_error_px_rms=log.feature_error_rms_px(),
-            orientation_error_deg_rms=float(np.sqrt(np.nanmean(log.orientation_error_deg ** 2))),
-            orientation_error_deg_max=float(np.nanmax(log.orientation_error_deg)),
-            position_error_mm_rms=1000 * float(np.sqrt(np.nanmean(log.position_error_m ** 2))),
-            joint_limit_violations=int(log.joint_limit_violations), fov_violations=int(log.fov_violations),
-            step_time_us_median=1e6 * float(np.median(log.step_time_s)),
-            servo_s=time.perf_counter() - start)
+        result = TrialResult(success=reason is None, failed=False, reason=reason, **measures, **common,
+                             **log_figures(log), servo_s=time.perf_counter() - start)
         records.append(TrialRecord(result, demo, tuple(track), desired, log, scene))
     return records
+
+
+def servo_desired(desired: DesiredTrajectory, arm: Arm, scene: Scene, feature_set: str,
+                  config: TrialConfig, seed: int = 0) -> SimulationLog:
+    """Servo the arm along a desired gripper trajectory with the controller of ``config``.
+
+    The trajectory is sampled at the control rate (to ``settle_s`` past its end) and projected into the
+    robot camera for ``feature_set``; the arm starts at the inverse kinematics of the first pose.
+
+    Raises
+    ------
+    RobotsError
+        The first pose is out of the arm's reach, or the camera does not see the gripper.
+    ServoError
+        A desired feature is behind the camera or outside the image.
+    """
+    dt = 1.0 / config.control_rate_hz
+    times = np.arange(0.0, desired.times_s[-1] + config.settle_s + 1e-9, dt)
+    poses, apertures = desired.sample(times)
+    q0 = solve_tcp_pose(arm, poses[0])
+    traj = feature_trajectory_from_poses(scene.camera, arm.point_set(feature_set), times, poses, apertures)
+    sim_config = SimulationConfig(noise_px=config.noise_px, drop_probability=config.drop_probability,
+                                  latency_s=config.latency_s, camera_rate_hz=config.camera_rate_hz,
+                                  seed=int(seed))
+    return simulate(_controller(arm, scene, feature_set, config), traj, q0, sim_config)
+
+
+def log_figures(log: SimulationLog) -> dict:
+    """The error, violation and timing figures of one servo log (the report's per-trial figures)."""
+    return dict(
+        feature_error_px_rms=log.feature_error_rms_px(),
+        orientation_error_deg_rms=float(np.sqrt(np.nanmean(log.orientation_error_deg ** 2))),
+        orientation_error_deg_max=float(np.nanmax(log.orientation_error_deg)),
+        position_error_mm_rms=1000 * float(np.sqrt(np.nanmean(log.position_error_m ** 2))),
+        joint_limit_violations=int(log.joint_limit_violations), fov_violations=int(log.fov_violations),
+        step_time_us_median=1e6 * float(np.median(log.step_time_s)))
 
 
 def run_trial(seed: int, config: TrialConfig) -> list[TrialResult]:

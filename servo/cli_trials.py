@@ -1,0 +1,91 @@
+"""``handservo trials --n N --features 2,3 [--workers K | --scheduler ADDRESS] [--json FILE]``."""
+
+from __future__ import annotations
+
+import json
+import sys
+
+from tqdm import tqdm
+
+from handposture.atomic import atomic_open
+from robots.arm import load_arm
+
+from .errors import UsageError
+from .executors import trial_executor
+from .qp_backends import make_backend
+from .report import summarize
+from .setup import load_setup
+from .trials import VISION_MODES, TrialConfig, run_trials
+
+
+def add_trial_options(p) -> None:
+    """Options shared by ``trials`` and ``compare``."""
+    p.add_argument("--features", default="2,3", help="comma-separated gripper point sets (default 2,3)")
+    p.add_argument("--workers", type=int, default=1, help="local worker processes (default 1)")
+    p.add_argument("--scheduler", default=None, metavar="ADDRESS",
+                   help="run on a Dask distributed cluster (tcp://host:port) instead of local processes")
+    p.add_argument("--robot", default="panda", help="arm (panda or ur5)")
+    p.add_argument("--controller", default="qp", choices=("qp", "ibvs"))
+    p.add_argument("--solver", default="osqp", help="QP back end (osqp, daqp, any qpsolvers name)")
+    p.add_argument("--setup", default=None, metavar="FILE", help="master-slave setup TOML")
+    p.add_argument("--vision", default="tracker", choices=VISION_MODES,
+                   help="tracker: render and track every demonstration (default); truth: ablation")
+
+
+def trial_config(args) -> TrialConfig:
+    features = tuple(f.strip() for f in args.features.split(",") if f.strip())
+    if not features:
+        raise UsageError("--features needs at least one point set, e.g. --features 2,3")
+    if args.n < 1:
+        raise UsageError(f"--n must be at least 1, got {args.n}")
+    cfg = TrialConfig(robot=args.robot, feature_sets=features, controller=args.controller,
+                      solver=args.solver, setup_path=args.setup, vision=args.vision)
+    # Fail fast, before any worker starts, on a bad robot, point set, solver or setup file.
+    arm = load_arm(cfg.robot)
+    for fs in features:
+        arm.point_set(fs)
+    load_setup(cfg.setup_path)
+    make_backend(cfg.solver)
+    return cfg
+
+
+def progress_bar(total: int, what: str):
+    bar = tqdm(total=total, desc=what, unit="trial", file=sys.stderr, disable=None)
+
+    def update(done: int, _total: int) -> None:
+        bar.n = done
+        bar.refresh()
+        if done == _total:
+            bar.close()
+
+    return update
+
+
+def register(sub) -> None:
+    p = sub.add_parser("trials", help="run simulated grasp trials (render, track, servo) and summarise")
+    p.add_argument("--n", type=int, default=20, help="number of trials (seeds 0..n-1)")
+    add_trial_options(p)
+    p.add_argument("--json", default=None, metavar="FILE", help="write every trial's result as JSON")
+    p.set_defaults(func=run)
+
+
+def run(args) -> int:
+    cfg = trial_config(args)
+    with trial_executor(args.workers, args.scheduler) as executor:
+        results = run_trials(range(args.n), cfg, executor=executor, progress=progress_bar(args.n, "trials"))
+    summary = summarize(results)
+    print(f"{'points':>6} {'trials':>6} {'success':>8} {'95% CI':>15} {'failed':>6} {'feat px':>8} "
+          f"{'orient deg':>10} {'pos mm':>7}")
+    for fs, s in summary.items():
+        lo, hi = s["success_rate_ci95"]
+        print(f"{fs:>6} {s['trials']:>6} {s['success_rate']:>8.1%} {f'[{lo:.0%}, {hi:.0%}]':>15} "
+              f"{s['failed']:>6} {s['feature_error_px_rms']:>8.2f} {s['orientation_error_deg_rms']:>10.2f} "
+              f"{s['position_error_mm_rms']:>7.1f}")
+        for reason, count in s["unsuccessful_by_reason"].items():
+            print(f"{'':>8}{count} x {reason}")
+    if args.json:
+        with atomic_open(args.json) as handle:
+            json.dump({"summary": summary, "trials": [r.to_dict() for r in results]}, handle, indent=1,
+                      default=float)
+        print(f"wrote {args.json}")
+    return 0
