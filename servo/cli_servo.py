@@ -1,0 +1,74 @@
+"""``handservo servo TRACK.jsonl [--features 2|3|4] [--setup FILE] [--out DIR]``: run the arm on a track."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+from handposture.atomic import atomic_open
+from handposture.camera import load_calibration
+from handposture.model import load_hand_model
+from handposture.track import load_track
+from robots.arm import load_arm
+from robots.scene import default_scene
+
+from .desired import desired_from_track
+from .report import plot_errors_over_time, plot_image_trajectories
+from .setup import load_setup
+from .trials import TrialConfig, TrialRecord, TrialResult, log_figures, servo_desired
+
+
+def register(sub) -> None:
+    p = sub.add_parser("servo", help="servo the arm on a posture track; write its log and plots")
+    p.add_argument("track", metavar="TRACK.jsonl", help="posture track (handservo track, or a truth file)")
+    p.add_argument("--features", default="3", help="gripper point set: 2, 3 or 4 (default 3)")
+    p.add_argument("--setup", default=None, metavar="FILE", help="master-slave setup TOML")
+    p.add_argument("--calib", default=None, metavar="FILE",
+                   help="the glove camera's calibration (its camera_pose places it in the operator's world)")
+    p.add_argument("--hand", default=None, metavar="FILE", help="hand model TOML (default: packaged)")
+    p.add_argument("--robot", default="panda")
+    p.add_argument("--robot-calib", default=None, metavar="FILE",
+                   help="robot camera calibration with camera_pose (default: the scene's camera)")
+    p.add_argument("--solver", default="osqp")
+    p.add_argument("--controller", default="qp", choices=("qp", "ibvs"))
+    p.add_argument("--out", default="servo-out", metavar="DIR", help="output folder (default servo-out)")
+    p.set_defaults(func=run)
+
+
+def run(args) -> int:
+    model = load_hand_model(args.hand)
+    setup = load_setup(args.setup)
+    hand_camera = load_calibration(args.calib) if args.calib else None
+    arm = load_arm(args.robot)
+    point_set = arm.point_set(args.features).name
+    scene = default_scene(args.robot, args.robot_calib)
+    frames = load_track(args.track)
+    aperture_range = (arm.gripper.aperture_min_m, arm.gripper.aperture_max_m)
+    desired = desired_from_track(frames, model, setup, aperture_range, hand_camera)
+    config = TrialConfig(robot=args.robot, feature_sets=(point_set,), solver=args.solver,
+                         controller=args.controller)
+    log = servo_desired(desired, arm, scene, point_set, config)
+    out = Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+    from .viewer.log_file import ServoPlayback, save_playback
+
+    save_playback(ServoPlayback.from_log(log, args.robot, point_set), out / "log.npz")
+    figures = log_figures(log)
+    bridged = sum(s != "tracked" for s in desired.sources)
+    summary = {"track": str(args.track), "frames": len(frames), "ok_frames": int(sum(f.ok for f in frames)),
+               "bridged_or_held_frames": bridged, "feature_set": point_set, "robot": args.robot, **figures}
+    with atomic_open(out / "summary.json") as handle:
+        json.dump(summary, handle, indent=1)
+    record = TrialRecord(TrialResult(seed=0, feature_set=point_set, success=False, failed=False), None,
+                         (), desired, log, scene)
+    plot_image_trajectories({point_set: record}, out / "image_trajectories.png",
+                            (scene.camera.width_px, scene.camera.height_px))
+    plot_errors_over_time({point_set: record}, out / "errors_over_time.png")
+    print(f"servoed {len(log.time_s)} steps on {len(frames)} frames ({summary['ok_frames']} ok, {bridged} "
+          f"bridged or held) with {point_set} points: feature error {figures['feature_error_px_rms']:.2f} px "
+          f"RMS, orientation {figures['orientation_error_deg_rms']:.2f} deg RMS, position "
+          f"{figures['position_error_mm_rms']:.1f} mm RMS, {figures['fov_violations']} field-of-view and "
+          f"{figures['joint_limit_violations']} joint-limit violations")
+    print(f"wrote {out}/log.npz (handservo view {out}/log.npz), summary.json, image_trajectories.png, "
+          "errors_over_time.png")
+    return 0
