@@ -17,7 +17,7 @@ from robots.errors import RobotsError
 from .errors import ServoError
 
 #: Subcommand modules, in the order ``--help`` lists them.
-SUBCOMMANDS: tuple[str, ...] = ("demo", "render", "bench", "servo", "trials", "compare", "view")
+SUBCOMMANDS: tuple[str, ...] = ("demo", "render", "bench", "servo", "trials", "compare", "view", "track")
 
 
 def build_parser() -> argparse.ArgumentParser:

@@ -1,0 +1,201 @@
+"""Occluded fingertips: visibility tests of the paper (3.5) and flexion search for a missing tip.
+
+All tests are in the camera frame, optical centre at the origin, vectorised over leading axes.
+
+Self-occlusion angle
+    A tip sphere (radius ``r_s``) ends its distal phalanx, a cylinder of radius ``r_c >= r_s``
+    along ``u = M - J2``. Seen from behind the phalanx, the sphere hides behind the cylinder's end
+    disk when the angle between the line of sight ``M`` and ``u`` is at most
+    ``alpha = arccos(r_s / r_c)`` (the end disk, foreshortened by ``cos``, still covers the sphere's
+    radius).
+Sphere in another sphere's cone
+    Sphere ``(c, r)`` is hidden by a nearer sphere ``(c', r')`` when it lies inside the cone from the
+    optical centre tangent to ``(c', r')``: ``angle(c, c') + asin(r / |c|) <= asin(r' / |c'|)`` and
+    ``|c| > |c'|``.
+Sphere in the dihedron of a phalanx
+    The two planes through the optical centre tangent to a phalanx cylinder (axis ``a -> b``,
+    radius ``r_c``) contain its direction ``u``. Across ``u``, the axis lies at distance ``D`` from
+    the centre and the planes make the half-angle ``beta = asin(r_c / D)`` with it; a sphere whose
+    cross-section angle ``gamma`` from the axis satisfies ``gamma + asin(r / rho) <= beta`` (``rho``
+    its cross-section distance), that lies behind (``rho - r > D``) and within the phalanx's
+    extent along ``u`` scaled by ``rho / D``, is hidden.
+Palm
+    In addition to the paper's tests, the palm is a plate (the wrist centre and the index and little
+    knuckles, widened by the phalanx radius): a sphere whose line of sight crosses it in front of
+    the sphere is hidden (tips disappearing behind the palm in a fist).
+
+:func:`infer_occluded` flexes a finger whose tip was not seen from its prediction towards its
+flexion limits until these tests hide the tip; the visibility table orders the fingers (seen ones
+first, nearest first) so that the occluders are placed before the fingers they hide.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from .kinematics import finger_points_hand
+from .model import HandModel
+
+
+def self_occlusion_angle(tip_radius_m: float, phalanx_radius_m: float) -> float:
+    """``arccos(r_s / r_c)``, or 0 when the tip sphere is wider than the phalanx (never self-hidden)."""
+    if tip_radius_m >= phalanx_radius_m:
+        return 0.0
+    return float(np.arccos(tip_radius_m / phalanx_radius_m))
+
+
+def self_occluded(tip_m: np.ndarray, j2_m: np.ndarray, tip_radius_m: float,
+                  phalanx_radius_m: float) -> np.ndarray:
+    """Tip hidden behind its own distal phalanx (camera frame points, shapes (..., 3))."""
+    alpha = self_occlusion_angle(tip_radius_m, phalanx_radius_m)
+    u = np.asarray(tip_m) - np.asarray(j2_m)
+    v = np.asarray(tip_m)
+    cos = np.sum(u * v, -1) / (np.linalg.norm(u, axis=-1) * np.linalg.norm(v, axis=-1) + 1e-300)
+    return np.arccos(np.clip(cos, -1.0, 1.0)) <= alpha
+
+
+def sphere_in_cone(centre_m: np.ndarray, radius_m: float, near_centre_m: np.ndarray,
+                   near_radius_m: float) -> np.ndarray:
+    """Sphere ``(centre, radius)`` inside the cone of the nearer sphere; broadcast over (..., 3)."""
+    c = np.asarray(centre_m, float)
+    cn = np.asarray(near_centre_m, float)
+    dc, dn = np.linalg.norm(c, axis=-1), np.linalg.norm(cn, axis=-1)
+    cos = np.sum(c * cn, -1) / (dc * dn + 1e-300)
+    gamma = np.arccos(np.clip(cos, -1.0, 1.0))
+    half = np.arcsin(np.clip(near_radius_m / np.maximum(dn, 1e-12), 0.0, 1.0))
+    own = np.arcsin(np.clip(radius_m / np.maximum(dc, 1e-12), 0.0, 1.0))
+    return (dc > dn) & (gamma + own <= half)
+
+
+def sphere_in_dihedron(centre_m: np.ndarray, radius_m: float, a_m: np.ndarray, b_m: np.ndarray,
+                       cylinder_radius_m: float) -> np.ndarray:
+    """Sphere hidden by the phalanx cylinder ``a -> b`` (tangent-plane dihedron test); broadcast."""
+    c = np.asarray(centre_m, float)
+    a = np.asarray(a_m, float)
+    b = np.asarray(b_m, float)
+    ab = b - a
+    length = np.linalg.norm(ab, axis=-1, keepdims=True)
+    u = ab / np.maximum(length, 1e-12)
+    a_par = np.sum(a * u, -1)
+    b_par = np.sum(b * u, -1)
+    P = a - a_par[..., None] * u  # axis point nearest the optical centre, across u
+    D = np.linalg.norm(P, axis=-1)
+    c_par = np.sum(c * u, -1)
+    C = c - c_par[..., None] * u
+    rho = np.linalg.norm(C, axis=-1)
+    cos = np.sum(C * P, -1) / (rho * D + 1e-300)
+    gamma = np.arccos(np.clip(cos, -1.0, 1.0))
+    beta = np.arcsin(np.clip(cylinder_radius_m / np.maximum(D, 1e-12), 0.0, 1.0))
+    own = np.arcsin(np.clip(radius_m / np.maximum(rho, 1e-12), 0.0, 1.0))
+    scale = rho / np.maximum(D, 1e-12)
+    lo = np.minimum(a_par, b_par) * scale
+    hi = np.maximum(a_par, b_par) * scale
+    return ((D > cylinder_radius_m) & (gamma + own <= beta) & (rho - radius_m > D)
+            & (c_par - radius_m >= lo) & (c_par + radius_m <= hi))
+
+
+def behind_plate(centre_m: np.ndarray, radius_m: float, corners_m: np.ndarray) -> np.ndarray:
+    """Line of sight to the sphere centre crosses the convex plate ``corners`` (n, 3) in front of it.
+
+    The sphere counts as hidden when its centre's ray meets the plate shrunk by nothing and the
+    whole sphere lies beyond the plate's plane.
+    """
+    c = np.asarray(centre_m, float)
+    P = np.asarray(corners_m, float)
+    n = np.cross(P[1] - P[0], P[2] - P[0])
+    n = n / np.linalg.norm(n)
+    denom = c @ n
+    with np.errstate(divide="ignore", invalid="ignore"):
+        s = (P[0] @ n) / denom  # ray point s * c on the plane
+    X = s[..., None] * c
+    inside = np.ones(c.shape[:-1], bool)
+    k = len(P)
+    sign = None
+    for i in range(k):
+        e = P[(i + 1) % k] - P[i]
+        side = np.cross(e, X - P[i]) @ n
+        sign = np.sign(side) if sign is None else sign
+        inside &= side * sign >= 0
+    dist_plane = np.abs(c @ n - P[0] @ n)
+    return np.isfinite(s) & (s > 0) & (s < 1) & inside & (dist_plane > radius_m)
+
+
+@dataclass(frozen=True)
+class OcclusionResult:
+    """Angles ``(q0, q1, q2)`` of an unseen finger, and whether the model hides its tip there."""
+
+    q_rad: np.ndarray
+    hidden: bool
+    flexion_step: float
+
+
+class OcclusionModel:
+    """Visibility table and flexion search for fingers whose tip was not seen."""
+
+    def __init__(self, model: HandModel, steps: int = 24):
+        self.model = model
+        self.steps = int(steps)
+        self.tip_r = model.tip_radius_m
+        self.cyl_r = model.phalanx_radius_m
+
+    @staticmethod
+    def visibility_order(tips_camera_m: np.ndarray, seen: np.ndarray) -> list[int]:
+        """Fingers ordered seen first, then unseen; each group nearest the camera first."""
+        depth = np.linalg.norm(np.asarray(tips_camera_m), axis=-1)
+        seen = np.asarray(seen, bool)
+        return sorted(range(len(seen)), key=lambda i: (not seen[i], depth[i]))
+
+    def palm_plate(self, points_camera_m: np.ndarray, rotation: np.ndarray,
+                   translation_m: np.ndarray) -> np.ndarray:
+        """Palm plate corners in the camera frame: wrist sides, index and little knuckles widened."""
+        w = self.cyl_r
+        O_index, O_little = points_camera_m[1, 0], points_camera_m[4, 0]
+        z = rotation[:, 2]
+        C = translation_m
+        return np.stack([C + 2 * w * z, O_index + w * z, O_little - w * z, C - 2 * w * z])
+
+    def hidden(self, finger: int, joints_camera_m: np.ndarray, points_camera_m: np.ndarray,
+               plate_m: np.ndarray) -> np.ndarray:
+        """Whether the tip of ``finger`` at candidate joints (K, 4, 3) is hidden by the hand.
+
+        ``points_camera_m`` (5, 4, 3) gives the other fingers' current points (row ``finger`` is
+        ignored).
+        """
+        M = joints_camera_m[:, 3]
+        out = self_occluded(M, joints_camera_m[:, 2], self.tip_r, self.cyl_r)
+        others = [k for k in range(5) if k != finger]
+        # Other tips' cones.
+        for k in others:
+            out |= sphere_in_cone(M, self.tip_r, points_camera_m[k, 3], self.tip_r)
+        # Phalanges of the other fingers, and the own finger's first two.
+        for k in others:
+            for j in range(3):
+                out |= sphere_in_dihedron(M, self.tip_r, points_camera_m[k, j], points_camera_m[k, j + 1],
+                                          self.cyl_r)
+        for j in range(2):
+            out |= sphere_in_dihedron(M, self.tip_r, joints_camera_m[:, j], joints_camera_m[:, j + 1],
+                                      self.cyl_r)
+        out |= behind_plate(M, self.tip_r, plate_m)
+        return out
+
+    def infer(self, finger: int, predicted_rad: np.ndarray, rotation: np.ndarray, translation_m: np.ndarray,
+              points_camera_m: np.ndarray) -> OcclusionResult:
+        """Flex ``finger`` from its prediction until its tip is hidden (first step that hides it).
+
+        Flexion ``(q1, q2)`` moves by fractions ``s`` in [0, 1] of the way to the upper limits. If
+        no step hides the tip, the prediction is kept and ``hidden`` is False.
+        """
+        f = self.model.fingers[finger]
+        q = np.asarray(predicted_rad, float)
+        s = np.linspace(0.0, 1.0, self.steps + 1)
+        cand = np.repeat(q[None, :], s.size, axis=0)
+        cand[:, 1:] = q[1:] + s[:, None] * (f.upper_rad[1:] - q[1:])
+        joints = finger_points_hand(f, cand) @ rotation.T + translation_m
+        plate = self.palm_plate(points_camera_m, rotation, translation_m)
+        hid = self.hidden(finger, joints, points_camera_m, plate)
+        if not np.any(hid):
+            return OcclusionResult(q, False, 0.0)
+        k = int(np.argmax(hid))
+        return OcclusionResult(cand[k], True, float(s[k]))

@@ -1,0 +1,182 @@
+"""The per-frame hand posture pipeline (section 3 of the paper), with its state between frames.
+
+For each frame: predict the posture (One Euro filter state) and from it where every cue should be;
+find the cues in small windows there (:mod:`cues`); the wrist pose from the three palm dots
+(:mod:`palm_pose`; with no history, the dot labelling and the mirror solution are chosen by how well
+the fingertip cues fit the fingers); index..little by the abduction search (:mod:`fingers`); the
+thumb by its plane of motion (:mod:`thumb`); unseen tips by the occlusion model (:mod:`occlusion`);
+then smoothing (:mod:`smoothing`). A frame whose palm dots are not all seen is ``ok: false`` with the
+reason; after a few such frames the history is dropped and the next frame searches the whole image,
+so the hand is picked up again when it comes back.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from .camera import PinholeCamera
+from .cues import CuePrediction, CueSet, CueTracker, cue_colors
+from .errors import TrackingError
+from .fingers import FingerSolver
+from .kinematics import hand_points_camera
+from .model import FINGER_NAMES, HandModel
+from .occlusion import OcclusionModel
+from .palm_pose import ReachSamples, choose_solution, palm_pose_solutions, tip_consistency
+from .posture import HandPosture, WristPose
+from .smoothing import PostureSmoother
+from .thumb import ThumbSolver
+from .track import TrackFrame
+
+#: Frames without the palm after which the history is dropped.
+LOST_RESET_FRAMES = 3
+
+
+class HandTracker:
+    """Hand posture tracker over a sequence of BGR frames.
+
+    Parameters
+    ----------
+    model, camera:
+        The hand model and the calibrated glove camera (frames must be ``camera.image_size``).
+    smoothing:
+        Write the One Euro filtered posture (True) or the raw per-frame fit (False). The filter
+        always serves the prediction.
+    """
+
+    def __init__(self, model: HandModel, camera: PinholeCamera, smoothing: bool = True):
+        self.model = model
+        self.camera = camera
+        self.colors = cue_colors(model)
+        self.cues = CueTracker(model, camera.image_size, self.colors)
+        self.fingers = FingerSolver(model, rest_weight=1.0)
+        self.thumb = ThumbSolver(model)
+        self.occlusion = OcclusionModel(model)
+        self.smoother = PostureSmoother()
+        self.samples = ReachSamples(model)
+        self.smoothing = bool(smoothing)
+        self.reset()
+
+    def reset(self) -> None:
+        self.cues.reset()
+        self.smoother.reset()
+        self.previous: HandPosture | None = None
+        self.lost_frames = 0
+
+    # -------------------------------------------------------------- helpers
+    def _prediction(self, t_s: float) -> tuple[HandPosture | None, CuePrediction | None]:
+        pred = self.smoother.predict(t_s) if self.previous is not None else None
+        if pred is None:
+            return None, None
+        fingers, markers = hand_points_camera(self.model, pred.wrist.rotation, pred.wrist.translation_m,
+                                              np.clip(pred.angles_rad, self.model.lower_rad,
+                                                      self.model.upper_rad))
+        pts = np.concatenate([markers, fingers[:, 3]])
+        if np.any(pts[:, 2] <= 0.01):
+            return pred, None
+        uv = self.camera.project(pts)
+        r = np.concatenate([np.full(3, self.model.marker_radius_m), np.full(5, self.model.tip_radius_m)])
+        return pred, CuePrediction(uv, self.camera.fx * r / pts[:, 2])
+
+    def _acquire(self, cues: CueSet) -> tuple[WristPose, np.ndarray]:
+        """Wrist pose with no history: every cyclic labelling of the dots, both solutions each."""
+        rays = self.camera.lines_of_sight(np.nan_to_num(cues.tip_uv_px[1:]))
+        best = None
+        for shift in range(3):
+            order = np.roll(np.arange(3), shift)
+            try:
+                sols = palm_pose_solutions(self.camera, self.model.markers_hand_m, cues.palm_uv_px[order])
+            except TrackingError:
+                continue
+            for s in sols:
+                R, t = s.pose.rotation, s.pose.translation_m
+                # Fingers that cannot reach their tips' lines of sight, plus the reach distance.
+                origin, dirs = -(R.T @ t), rays @ R
+                _, margin, _ = self.fingers.evaluate(origin, dirs, self.fingers.q0_grid)
+                unreach = np.maximum(0.0, -margin.max(axis=1))[cues.tip_seen[1:]].sum()
+                score = 10.0 * unreach + tip_consistency(self.samples, self.camera, s.pose,
+                                                         cues.tip_uv_px, cues.tip_seen)
+                # The back of the hand (markers' side, -Y) must face the camera.
+                facing = float((R @ np.array([0.0, -1.0, 0.0])) @ (-t)) > 0
+                score += 0.0 if facing else 100.0
+                if best is None or score < best[0]:
+                    best = (score, s.pose, order)
+        if best is None:
+            raise TrackingError("no wrist pose fits the palm dots")
+        return best[1], best[2]
+
+    # -------------------------------------------------------------- main
+    def lost(self, frame: int, time_s: float, reason: str, cues: CueSet | None = None) -> TrackFrame:
+        """An ``ok: false`` frame; drops the history after :data:`LOST_RESET_FRAMES` such frames."""
+        self.lost_frames += 1
+        if self.lost_frames >= LOST_RESET_FRAMES:
+            self.previous = None
+            self.smoother.reset()
+        kw = {}
+        if cues is not None:
+            kw = {"palm_cues_px": cues.palm_uv_px, "tip_cues_px": cues.tip_uv_px}
+        return TrackFrame(frame=frame, time_s=time_s, ok=False, reason=reason, **kw)
+
+    def track(self, image_bgr: np.ndarray, frame: int, time_s: float) -> TrackFrame:
+        """Track one frame (BGR uint8, the camera's size) and return its :class:`TrackFrame`."""
+        if image_bgr.shape[:2] != (self.camera.height_px, self.camera.width_px):
+            raise TrackingError(f"frame {frame} is {image_bgr.shape[1]}x{image_bgr.shape[0]} but the "
+                                f"calibration is {self.camera.width_px}x{self.camera.height_px}")
+        pred, cue_pred = self._prediction(time_s)
+        if pred is None:
+            self.cues.lost[:] = np.maximum(self.cues.lost, 1000) if self.previous is None else self.cues.lost
+        cues = self.cues.update(image_bgr, cue_pred)
+        n_palm = int(cues.palm_seen.sum())
+        if n_palm < 3:
+            return self.lost(frame, time_s, f"palm dots not found ({n_palm} of 3 seen)", cues)
+        warnings: list[str] = []
+        try:
+            if pred is None:
+                wrist, order = self._acquire(cues)
+                if not np.array_equal(order, np.arange(3)):
+                    uv = cues.uv_px.copy()
+                    uv[:3] = cues.palm_uv_px[order]
+                    cues = CueSet(uv, cues.seen, cues.confidence, cues.radius_px, cues.full_frame)
+                    self.cues.last[:3] = uv[:3]
+                q_pred = None
+            else:
+                sols = palm_pose_solutions(self.camera, self.model.markers_hand_m, cues.palm_uv_px,
+                                           previous=pred.wrist)
+                wrist = sols[choose_solution(sols, previous_rotation=pred.wrist.rotation)].pose
+                q_pred = np.clip(pred.angles_rad, self.model.lower_rad, self.model.upper_rad)
+        except TrackingError as exc:
+            return self.lost(frame, time_s, str(exc), cues)
+        self.lost_frames = 0
+        R, t = wrist.rotation, wrist.translation_m
+        q = self.model.rest_rad.copy() if q_pred is None else q_pred.copy()
+        seen = cues.tip_seen
+        rays = self.camera.lines_of_sight(np.nan_to_num(cues.tip_uv_px))
+        fit = self.fingers.fit(R, t, rays[1:], seen[1:], None if q_pred is None else q_pred[1:])
+        q[1:] = np.where(seen[1:, None], fit.angles_rad, q[1:])
+        for i in np.nonzero(seen[1:] & ~fit.reachable)[0]:
+            warnings.append(f"{FINGER_NAMES[i + 1]} tip cue out of reach; nearest posture kept")
+        if seen[0]:
+            th = self.thumb.fit(R, t, rays[0], q[0])
+            q[0] = th.q_rad
+            if not th.reachable:
+                warnings.append(f"thumb tip cue out of reach by {1000 * th.distance_m:.1f} mm")
+        occluded = []
+        if not np.all(seen):
+            fingers_cam, _ = hand_points_camera(self.model, R, t, q)
+            order = self.occlusion.visibility_order(fingers_cam[:, 3], seen)
+            for k in order:
+                if seen[k]:
+                    continue
+                res = self.occlusion.infer(k, q[k], R, t, fingers_cam)
+                q[k] = res.q_rad
+                fingers_cam, _ = hand_points_camera(self.model, R, t, q)
+                occluded.append(FINGER_NAMES[k])
+                if not res.hidden:
+                    warnings.append(f"{FINGER_NAMES[k]} tip not seen but not hidden by the hand model")
+        raw = HandPosture(WristPose(R, t), q)
+        smoothed = self.smoother.update(raw, time_s)
+        out = smoothed if self.smoothing else raw
+        self.previous = raw
+        fingers_cam, markers_cam = out.points_camera(self.model)
+        return TrackFrame(frame=frame, time_s=time_s, ok=True, posture=out, points_camera_m=fingers_cam,
+                          markers_camera_m=markers_cam, palm_cues_px=cues.palm_uv_px,
+                          tip_cues_px=cues.tip_uv_px, occluded=tuple(occluded), warnings=tuple(warnings))
