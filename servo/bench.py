@@ -21,6 +21,7 @@ from .errors import UsageError
 SECTIONS: dict[str, str] = {
     "servo": "servo.bench_servo",
     "render": "servo.bench_render",
+    "trials": "servo.bench_trials",
 }
 
 
