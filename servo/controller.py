@@ -102,7 +102,7 @@ class QPController:
 
     @classmethod
     def default(cls, features: GripperPointFeatures, dt_s: float, gain: float = 10.0,
-                posture_weight: float = 1e-3, posture_gain: float = 1.0, damping: float = 1e-4,
+                posture_weight: float = 0.1, posture_gain: float = 1.0, damping: float = 1e-4,
                 fov_margin_px: float = 20.0, solver: str = "osqp", solver_options: dict | None = None,
                 q_ref: np.ndarray | None = None) -> QPController:
         """The controller of the issue: feature + posture + damping tasks; velocity, position, FoV limits."""

@@ -163,6 +163,9 @@ class QpsolversBackend:
     def __init__(self, solver: str, **options):
         self.name = f"qpsolvers:{solver}"
         self.solver = solver
+        if solver == "osqp":          # the tolerances of the persistent back end, for a fair comparison
+            options = {"eps_abs": OsqpBackend.DEFAULTS["eps_abs"], "eps_rel": OsqpBackend.DEFAULTS["eps_rel"],
+                       "polishing": False, **options}
         self.options = options
         self.last_status = ""
         self.last_iterations = 0
