@@ -19,6 +19,7 @@ from .errors import UsageError
 
 #: Section name -> module implementing it, in the order the sections run.
 SECTIONS: dict[str, str] = {
+    "tracking": "servo.bench_tracking",
     "servo": "servo.bench_servo",
     "render": "servo.bench_render",
     "trials": "servo.bench_trials",

@@ -1,0 +1,134 @@
+"""Bench section ``tracking``: accuracy and speed of hand posture tracking.
+
+Sequences: the project's own renderer (every kind of :data:`handposture.sequences.SEQUENCE_KINDS`)
+and the four samples in ``../shared/data`` (another renderer). Per sequence: ok-rate (over frames
+whose three palm dots are visible), wrist rotation and translation error, 3D error of visible and
+of occluded tips, all-points error, cue error in pixels (median, p95) of visible cues, depth error
+of visible tips along their line of sight (where one cue leaves the error), and tracker frames per
+second without decoding, with decoding (samples), next to a bare ``cv2.cvtColor`` to HSV of the
+same frames (the floor any colour tracker pays once per frame).
+"""
+
+from __future__ import annotations
+
+import time
+from pathlib import Path
+
+import cv2
+import numpy as np
+
+from handposture.camera import load_calibration
+from handposture.frames import open_frames
+from handposture.model import FINGER_NAMES, load_hand_model
+from handposture.posture import rotation_angle_deg
+from handposture.track import read_track
+from handposture.tracker import HandTracker
+
+SAMPLES = Path(__file__).resolve().parents[2] / "shared" / "data"
+VISIBLE = 0.3
+
+
+def _evaluate(frames, truths, model, camera) -> dict:
+    tracker = HandTracker(model, camera)
+    t0 = time.perf_counter()
+    outs = [tracker.track(img, i, tr.time_s) for i, (img, tr) in enumerate(zip(frames, truths, strict=True))]
+    track_s = time.perf_counter() - t0
+    t0 = time.perf_counter()
+    for img in frames:
+        cv2.cvtColor(img, cv2.COLOR_BGR2HSV)
+    hsv_s = time.perf_counter() - t0
+    rot, trans, vis, occ, allp, cue, depth = [], [], [], [], [], [], []
+    palm_visible = ok_palm = 0
+    for out, tr in zip(outs, truths, strict=True):
+        v = tr.visible or {}
+        palm_vis = all(v.get(f"palm{k}", 1.0) >= VISIBLE for k in range(3))
+        palm_visible += palm_vis
+        if not out.ok:
+            continue
+        ok_palm += palm_vis
+        rot.append(float(rotation_angle_deg(out.posture.wrist.rotation, tr.posture.wrist.rotation)))
+        dt = out.posture.wrist.translation_m - tr.posture.wrist.translation_m
+        trans.append(1e3 * float(np.linalg.norm(dt)))
+        allp.extend((1e3 * np.linalg.norm(out.points_camera_m - tr.points_camera_m, axis=-1)).ravel())
+        for k, name in enumerate(FINGER_NAMES):
+            e = 1e3 * float(np.linalg.norm(out.points_camera_m[k, 3] - tr.points_camera_m[k, 3]))
+            if v.get(name, 1.0) >= VISIBLE:
+                vis.append(e)
+                ray = tr.points_camera_m[k, 3] / np.linalg.norm(tr.points_camera_m[k, 3])
+                depth.append(1e3 * abs(float((out.points_camera_m[k, 3] - tr.points_camera_m[k, 3]) @ ray)))
+                if np.all(np.isfinite(out.tip_cues_px[k])):
+                    cue.append(float(np.linalg.norm(out.tip_cues_px[k] - tr.tip_cues_px[k])))
+            else:
+                occ.append(e)
+        for k in range(3):
+            if v.get(f"palm{k}", 1.0) >= VISIBLE and np.all(np.isfinite(out.palm_cues_px[k])):
+                cue.append(float(np.linalg.norm(out.palm_cues_px[k] - tr.palm_cues_px[k])))
+
+    def med(x):
+        return float(np.median(x)) if len(x) else None
+
+    def p95(x):
+        return float(np.percentile(x, 95)) if len(x) else None
+
+    n = len(frames)
+    return {"frames": n, "ok_rate_palm_visible": ok_palm / palm_visible if palm_visible else None,
+            "ok_frames": sum(o.ok for o in outs),
+            "wrist_rot_deg_median": med(rot), "wrist_trans_mm_median": med(trans),
+            "visible_tip_mm_median": med(vis), "occluded_tip_mm_median": med(occ),
+            "all_points_mm_median": med(allp), "cue_px_median": med(cue), "cue_px_p95": p95(cue),
+            "visible_tip_depth_mm_median": med(depth),
+            "visible_tip_lateral_mm_median": (float(np.median(np.sqrt(np.maximum(
+                np.square(vis) - np.square(depth), 0)))) if vis else None),
+            "tracker_fps": n / track_s, "hsv_fps": n / hsv_s}
+
+
+def run(quick: bool = False, progress=None) -> dict:
+    from handposture.render import default_camera, render_kind
+    from handposture.sequences import SEQUENCE_KINDS
+
+    model = load_hand_model()
+    results: dict = {}
+    n_frames = 30 if quick else 90
+    for kind in SEQUENCE_KINDS:
+        if progress:
+            progress(f"tracking: rendering and tracking '{kind}'")
+        camera = default_camera()
+        pairs = list(render_kind(kind, n_frames, seed=1, model=model, camera=camera))
+        results[f"render_{kind}"] = _evaluate([p[0] for p in pairs], [p[1] for p in pairs], model, camera)
+    for folder in sorted(SAMPLES.glob("sample_*")) if SAMPLES.is_dir() else []:
+        if progress:
+            progress(f"tracking: {folder.name}")
+        camera = load_calibration(folder / "calibration.yaml")
+        m = load_hand_model(folder / "hand.toml")
+        truths = list(read_track(folder / "truth.jsonl"))
+        t0 = time.perf_counter()
+        frames = [f.image for f in open_frames(folder / "glove.mp4", expected_size=camera.image_size)]
+        decode_s = time.perf_counter() - t0
+        frames, truths = frames[:len(truths)], truths[:len(frames)]
+        if quick:
+            frames, truths = frames[:30], truths[:30]
+            decode_s *= 30 / 90
+        r = _evaluate(frames, truths, m, camera)
+        r["tracker_fps_with_decoding"] = 1.0 / (1.0 / r["tracker_fps"] + decode_s / max(len(frames), 1))
+        results[folder.name] = r
+    return results
+
+
+def table(results: dict) -> str:
+    cols = [("ok%", "ok_rate_palm_visible", 100, ".1f"), ("rot°", "wrist_rot_deg_median", 1, ".2f"),
+            ("t mm", "wrist_trans_mm_median", 1, ".1f"), ("vis mm", "visible_tip_mm_median", 1, ".1f"),
+            ("occ mm", "occluded_tip_mm_median", 1, ".1f"), ("all mm", "all_points_mm_median", 1, ".1f"),
+            ("cue px", "cue_px_median", 1, ".2f"), ("p95 px", "cue_px_p95", 1, ".2f"),
+            ("depth mm", "visible_tip_depth_mm_median", 1, ".1f"),
+            ("lat mm", "visible_tip_lateral_mm_median", 1, ".1f"),
+            ("fps", "tracker_fps", 1, ".0f"), ("fps+dec", "tracker_fps_with_decoding", 1, ".0f"),
+            ("hsv fps", "hsv_fps", 1, ".0f")]
+    lines = ["targets: ok>=99% rot<=2° t<=5mm vis<=8mm occ<=20mm cue<=0.5px fps>=500 (no decoding)",
+             f"{'sequence':<20}" + "".join(f"{c[0]:>9}" for c in cols)]
+    for name, r in results.items():
+        cells = []
+        for _, key, scale, fmt in cols:
+            v = r.get(key)
+            cells.append(f"{'-':>9}" if v is None else f"{v * scale:>9{fmt}}")
+        lines.append(f"{name:<20}" + "".join(cells))
+    return "\n".join(lines)
