@@ -12,6 +12,8 @@ drops, latency and depth error to the 3-point QP.
 
 from __future__ import annotations
 
+import time
+
 import numpy as np
 import pinocchio as pin
 
@@ -78,6 +80,18 @@ def _metrics(log: SimulationLog) -> dict:
     }
 
 
+def _reference_op_us() -> float:
+    """Median time of one small NumPy call (adding two 7-vectors), microseconds: the machine's
+    per-call overhead, to read the step times against (the control step is dominated by such calls)."""
+    a, b = np.ones(7), np.ones(7)
+    times = []
+    for _ in range(2000):
+        t0 = time.perf_counter()
+        a + b  # noqa: B018 - timed on purpose
+        times.append(time.perf_counter() - t0)
+    return float(1e6 * np.median(times))
+
+
 def run(quick: bool = False, progress=None) -> dict:
     """Run the servo benchmark; see the module docstring. JSON-serialisable results."""
     duration = 6.0 if quick else 20.0
@@ -86,7 +100,8 @@ def run(quick: bool = False, progress=None) -> dict:
     if quick:
         backends = ["osqp", "daqp"]
     results: dict = {"robot": arm.name, "dt_s": DT_S, "duration_s": duration, "settle_s": SETTLE_S,
-                     "fov_margin_px": FOV_MARGIN_PX, "gain": 10.0}
+                     "fov_margin_px": FOV_MARGIN_PX, "gain": 10.0,
+                     "reference_numpy_call_us": _reference_op_us()}
     for name in FEATURE_SETS:
         points = arm.point_set(name)
         traj = feature_trajectory_from_poses(scene.camera, points, t, poses, margin_px=FOV_MARGIN_PX)
@@ -121,7 +136,8 @@ def table(results: dict) -> str:
     """Plain-text tables: accuracy per feature set, then step/solve times per back end."""
     lines = [f"robot {results['robot']}, dt {results['dt_s'] * 1e3:.0f} ms, {results['duration_s']:.0f} s "
              f"trajectory, errors after {results['settle_s']:.1f} s, "
-             f"FoV margin {results['fov_margin_px']:.0f} px",
+             f"FoV margin {results['fov_margin_px']:.0f} px; one small NumPy call takes "
+             f"{results.get('reference_numpy_call_us', float('nan')):.2f} us on this machine",
              "",
              f"{'set':<12}{'feat px rms':>12}{'ori deg rms':>12}{'ori deg max':>12}{'pos mm rms':>11}"
              f"{'jl viol':>8}{'fov viol':>9}{'step us med':>12}{'step us p95':>12}"]

@@ -60,7 +60,7 @@ class OsqpBackend:
 
     name = "osqp"
     DEFAULTS = {"eps_abs": 1e-5, "eps_rel": 1e-5, "polishing": False, "warm_starting": True,
-                "verbose": False, "max_iter": 4000, "check_termination": 5}
+                "verbose": False, "max_iter": 4000, "check_termination": 5, "scaling": 1}
 
     def __init__(self, **options):
         import osqp
