@@ -155,7 +155,7 @@ class FingerSolver:
         n_d = s * dx + c * dz
         with np.errstate(divide="ignore", invalid="ignore"):
             lam = -n_o / n_d
-        px, py, pz = ox + lam * dx, oy + lam * dy, oz + lam * dz
+            px, py, pz = ox + lam * dx, oy + lam * dy, oz + lam * dz
         x = c * px - s * pz
         a, b = x - self.d0, py
         r = np.hypot(a, b)
@@ -233,7 +233,8 @@ class FingerSolver:
         qk, mk, lk = self.evaluate(origin, dirs, q0_best[:, None])
         s, c = np.sin(q0_best), np.cos(q0_best)
         lam_k = lk[:, 0]
-        P = origin[None, :] + lam_k[:, None] * dirs
+        with np.errstate(invalid="ignore"):
+            P = origin[None, :] + lam_k[:, None] * dirs
         a = (c * P[:, 0] - s * P[:, 2]) - self.d0[:, 0]
         b = P[:, 1]
         r = np.hypot(a, b)

@@ -52,6 +52,8 @@ def self_occluded(tip_m: np.ndarray, j2_m: np.ndarray, tip_radius_m: float,
     alpha = self_occlusion_angle(tip_radius_m, phalanx_radius_m)
     u = np.asarray(tip_m) - np.asarray(j2_m)
     v = np.asarray(tip_m)
+    if alpha <= 0.0:
+        return np.zeros(np.shape(v)[:-1], bool)
     cos = np.sum(u * v, -1) / (np.linalg.norm(u, axis=-1) * np.linalg.norm(v, axis=-1) + 1e-300)
     return np.arccos(np.clip(cos, -1.0, 1.0)) <= alpha
 
