@@ -70,7 +70,7 @@ class OsqpBackend:
         self._solver = None
         self._ext = None
         self._ok = {int(osqp.SolverStatus.OSQP_SOLVED), int(osqp.SolverStatus.OSQP_SOLVED_INACCURATE)}
-        self.last_status = ""
+        self._status: int | str = ""
         self.last_iterations = 0
 
     def _setup(self, P, c, A, lower, upper):
@@ -114,18 +114,26 @@ class OsqpBackend:
             if self._ext is not None:
                 self._ext.solve()
                 info = self._ext.info
-                status, iterations, x = int(info.status_val), int(info.iter), self._ext.solution.x
+                status, iterations = int(info.status_val), int(info.iter)
+                x = self._ext.solution.x if status in self._ok else None    # a fresh array
             else:
                 result = self._solver.solve(raise_error=False)
-                status, iterations, x = int(result.info.status_val), int(result.info.iter), result.x
+                status, iterations = int(result.info.status_val), int(result.info.iter)
+                x = np.array(result.x) if status in self._ok else None
         except (ValueError, RuntimeError, TypeError) as exc:
-            self.last_status = f"error: {exc}"
+            self._status = f"error: {exc}"
             return None
-        self.last_status = str(self._osqp.SolverStatus(status).name)
+        self._status = status
         self.last_iterations = iterations
-        if status not in self._ok or not np.all(np.isfinite(x)):
+        if x is None or not np.isfinite(x).all():
             return None
-        return np.array(x)
+        return x
+
+    @property
+    def last_status(self) -> str:
+        """OSQP's status of the last solve (name), or the error message."""
+        s = self._status
+        return s if isinstance(s, str) else self._osqp.SolverStatus(s).name
 
 
 class DaqpBackend:
