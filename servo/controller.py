@@ -83,8 +83,10 @@ class QPController:
         self._soft = np.zeros(m, dtype=bool)
         for lim, sl in zip(self._rows, self._slices, strict=True):
             self._soft[sl] = lim.soft
+        #: Objective ``½ q̇ᵀ P q̇ + cᵀ q̇`` of the last :meth:`build`.
         self.P = np.zeros((nq, nq))
         self.c = np.zeros(nq)
+        self._diag = self.P.reshape(-1)[:: nq + 1]           # writable view of P's diagonal
         self.A = np.zeros((m, nq))
         #: Bounds of ``[I; A] q̇``: the first nq entries bound q̇ (``lb``, ``ub`` are views), then the rows.
         self.l = np.zeros(nq + m)
@@ -92,7 +94,6 @@ class QPController:
         self.lb, self.ub = self.l[:nq], self.u[:nq]
         self.lower, self.upper = self.l[nq:], self.u[nq:]
         self._soft = np.concatenate([np.zeros(nq, dtype=bool), self._soft])
-        self._diag = self.P.reshape(-1)[:: nq + 1]
         self._zero = np.zeros(nq)
         self._matrix_tasks = []
         self._scalar_tasks = []
@@ -138,17 +139,15 @@ class QPController:
         """
         st = self.state
         P, c = self.P, self.c
-        first = True
-        for task in self._matrix_tasks:
-            H, g = task.compute_qp_objective(st)
-            if first:
-                P[:] = H
-                c[:] = g
-                first = False
-            else:
+        if self._matrix_tasks:
+            H, g = self._matrix_tasks[0].compute_qp_objective(st)
+            P[:] = H
+            c[:] = g
+            for task in self._matrix_tasks[1:]:
+                H, g = task.compute_qp_objective(st)
                 P += H
                 c += g
-        if first:
+        else:
             P[:] = 0.0
             c[:] = 0.0
         diag = 0.0
