@@ -95,6 +95,7 @@ class QPController:
         self.lower, self.upper = self.l[nq:], self.u[nq:]
         self._soft = np.concatenate([np.zeros(nq, dtype=bool), self._soft])
         self._zero = np.zeros(nq)
+        self._zero_rate = np.zeros(features.size)
         self._matrix_tasks = []
         self._scalar_tasks = []
         for task in self.tasks:
@@ -119,16 +120,16 @@ class QPController:
 
     # ------------------------------------------------------------------ building
     def set_state(self, q, s_px, s_star_px, s_star_dot_px_s) -> None:
-        """Update the features at ``q`` and store the step's inputs (``s_px=None``: the model features)."""
+        """Update the features at ``q`` and store the step's inputs (``s_px=None``: the model features).
+
+        The state refers to the given arrays (no copies) until the next call.
+        """
         st = self.state
-        st.q[:] = q
-        self.features.update(st.q)
-        st.s_px[:] = self.features.s_px if s_px is None else s_px
-        st.s_star_px[:] = s_star_px
-        if s_star_dot_px_s is None:
-            st.s_star_dot_px_s[:] = 0.0
-        else:
-            st.s_star_dot_px_s[:] = s_star_dot_px_s
+        st.q = q
+        self.features.update(q)
+        st.s_px = self.features.s_px if s_px is None else s_px
+        st.s_star_px = s_star_px
+        st.s_star_dot_px_s = self._zero_rate if s_star_dot_px_s is None else s_star_dot_px_s
 
     def build(self) -> None:
         """Add up the tasks' ``(H, c)`` and the limits' bounds into the controller's QP buffers.
@@ -217,6 +218,7 @@ class QPController:
         """
         t0 = time.perf_counter()
         try:
+            q = np.asarray(q, dtype=float)
             self.set_state(q, s_px, s_star_px, s_star_dot_px_s)
         except Exception:  # noqa: BLE001 - the loop must get a safe command
             return ControlOutput(self._zero.copy(), SolveStatus.STOPPED, time.perf_counter() - t0, 0.0)

@@ -31,7 +31,8 @@ class SolveStatus(enum.StrEnum):
 
 
 class ControlState:
-    """The quantities of one control step (reused: attributes are overwritten at each step).
+    """The quantities of one control step (one object per controller, its attributes rebound each step
+    to the step's arrays, without copies).
 
     Attributes
     ----------
