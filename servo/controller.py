@@ -34,7 +34,7 @@ import numpy as np
 import qpsolvers
 
 from .controller_state import ControlOutput, ControlState, SolveStatus
-from .errors import ControllerConfigError
+from .errors import ControllerConfigError, FeatureVisibilityError
 from .features import GripperPointFeatures
 from .limits import ConfigurationLimit, FieldOfViewLimit, Limit, VelocityLimit
 from .qp_backends import INF, make_backend, to_problem
@@ -220,7 +220,7 @@ class QPController:
         try:
             q = np.asarray(q, dtype=float)
             self.set_state(q, s_px, s_star_px, s_star_dot_px_s)
-        except Exception:  # noqa: BLE001 - the loop must get a safe command
+        except FeatureVisibilityError:              # a point behind the camera: stop safely
             return ControlOutput(self._zero.copy(), SolveStatus.STOPPED, time.perf_counter() - t0, 0.0)
         self.build()
         x, status, solve_s = self.solve()

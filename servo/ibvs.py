@@ -17,7 +17,7 @@ import time
 import numpy as np
 
 from .controller_state import ControlOutput, ControlState, SolveStatus
-from .errors import ControllerConfigError
+from .errors import ControllerConfigError, FeatureVisibilityError
 from .features import GripperPointFeatures
 
 
@@ -40,7 +40,7 @@ class IBVSController:
         t0 = time.perf_counter()
         try:
             self.features.update(np.asarray(q, dtype=float))
-        except Exception:  # noqa: BLE001 - the loop must get a safe command
+        except FeatureVisibilityError:              # a point behind the camera: stop safely
             return ControlOutput(np.zeros(self.features.nq), SolveStatus.STOPPED,
                                  time.perf_counter() - t0, 0.0)
         s = self.features.s_px if s_px is None else s_px
