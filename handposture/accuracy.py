@@ -1,0 +1,69 @@
+"""Accuracy of a posture track against its ground truth (a renderer's ``truth.jsonl``).
+
+Per frame pair (tracked, truth), over frames the tracker called ok: wrist rotation error (geodesic
+angle of ``R_t^T R``), wrist translation error, 3D error of the fingertips the truth calls visible
+(``visible >= 0.3``) and of the occluded ones, the error of every finger point, the component of the
+visible-tip error along the true line of sight (depth: where a single cue leaves the ambiguity), and
+the pixel error of the visible cues. The ok-rate counts the frames whose three palm dots are visible.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+
+import numpy as np
+
+from .model import FINGER_NAMES
+from .posture import rotation_angle_deg
+from .track import TrackFrame
+
+#: A cue whose visible fraction is below this counts as not seen (shared/data/README.md).
+VISIBLE = 0.3
+
+
+def _stats(values) -> tuple[float | None, float | None]:
+    if not len(values):
+        return None, None
+    return float(np.median(values)), float(np.percentile(values, 95))
+
+
+def track_accuracy(tracked: Sequence[TrackFrame], truth: Sequence[TrackFrame]) -> dict:
+    """Medians (and 95th percentiles) of the errors of the module docstring, in mm, degrees, pixels.
+
+    Frames are paired in order; the shorter sequence sets the count.
+    """
+    rot, trans, vis, occ, allp, cue, depth = [], [], [], [], [], [], []
+    palm_visible = ok_palm = ok = 0
+    for out, tr in zip(tracked, truth, strict=False):
+        v = tr.visible or {}
+        palm_vis = all(v.get(f"palm{k}", 1.0) >= VISIBLE for k in range(3))
+        palm_visible += palm_vis
+        if not out.ok or out.posture is None or out.points_camera_m is None:
+            continue
+        ok += 1
+        ok_palm += palm_vis
+        rot.append(float(rotation_angle_deg(out.posture.wrist.rotation, tr.posture.wrist.rotation)))
+        dt = out.posture.wrist.translation_m - tr.posture.wrist.translation_m
+        trans.append(1e3 * float(np.linalg.norm(dt)))
+        allp.extend((1e3 * np.linalg.norm(out.points_camera_m - tr.points_camera_m, axis=-1)).ravel())
+        for k, name in enumerate(FINGER_NAMES):
+            err = out.points_camera_m[k, 3] - tr.points_camera_m[k, 3]
+            if v.get(name, 1.0) >= VISIBLE:
+                vis.append(1e3 * float(np.linalg.norm(err)))
+                ray = tr.points_camera_m[k, 3] / np.linalg.norm(tr.points_camera_m[k, 3])
+                depth.append(1e3 * abs(float(err @ ray)))
+                if np.all(np.isfinite(out.tip_cues_px[k])):
+                    cue.append(float(np.linalg.norm(out.tip_cues_px[k] - tr.tip_cues_px[k])))
+            else:
+                occ.append(1e3 * float(np.linalg.norm(err)))
+        for k in range(3):
+            if v.get(f"palm{k}", 1.0) >= VISIBLE and np.all(np.isfinite(out.palm_cues_px[k])):
+                cue.append(float(np.linalg.norm(out.palm_cues_px[k] - tr.palm_cues_px[k])))
+    n = min(len(tracked), len(truth))
+    result = {"frames": n, "ok_frames": ok,
+              "ok_rate_palm_visible": ok_palm / palm_visible if palm_visible else None}
+    for key, values in (("wrist_rot_deg", rot), ("wrist_trans_mm", trans), ("visible_tip_mm", vis),
+                        ("occluded_tip_mm", occ), ("all_points_mm", allp), ("cue_px", cue),
+                        ("visible_tip_depth_mm", depth)):
+        result[f"{key}_median"], result[f"{key}_p95"] = _stats(values)
+    return result
