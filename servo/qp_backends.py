@@ -89,12 +89,13 @@ class OsqpBackend:
         indptr = np.arange(0, (1 + m) * n + 1, 1 + m)
         indices = np.concatenate([np.r_[j, n + np.arange(m)] for j in range(n)])
         Ac = sp.csc_matrix((self._a_data.ravel(), indices, indptr), shape=(n + m, n))
-        self._solver = self._osqp.OSQP()
-        self._solver.setup(P=Pu, q=c, A=Ac, l=lower, u=upper, **self.options)
-        ext = getattr(self._solver, "_solver", None)
+        solver = self._osqp.OSQP()
+        solver.setup(P=Pu, q=c, A=Ac, l=lower, u=upper, **self.options)
+        ext = getattr(solver, "_solver", None)
         if all(hasattr(ext, a) for a in ("update_data_vec", "update_data_mat", "solve", "info", "solution")):
             self._ext = ext
         self._m = m
+        self._solver = solver                               # only once set up: a failed setup is retried
 
     def solve(self, P, c, A, lower, upper) -> np.ndarray | None:
         """Solve, updating the persistent problem in place; ``None`` when OSQP does not report solved."""
@@ -120,8 +121,8 @@ class OsqpBackend:
                 result = self._solver.solve(raise_error=False)
                 status, iterations = int(result.info.status_val), int(result.info.iter)
                 x = np.array(result.x) if status in self._ok else None
-        except (ValueError, RuntimeError, TypeError) as exc:
-            self._status = f"error: {exc}"
+        except Exception as exc:  # noqa: BLE001 - a failed solve must become a safe command
+            self._status = f"error: {type(exc).__name__}: {exc}"
             return None
         self._status = status
         self.last_iterations = iterations
