@@ -262,15 +262,26 @@ class CueDetector:
         n, labels, stats, centroids = cv2.connectedComponentsWithStats(mask, connectivity=8)
         if n <= 1:
             return []
-        areas = stats[1:, cv2.CC_STAT_AREA].astype(float)
-        w = stats[1:, cv2.CC_STAT_WIDTH].astype(float)
-        h = stats[1:, cv2.CC_STAT_HEIGHT].astype(float)
+        if white and hsv is not None:
+            pieces = self._white_pieces(hsv, labels, stats, centroids, radius)
+            if not pieces:
+                return []
+            areas = np.array([p[1] for p in pieces], float)
+            w = np.array([p[2] for p in pieces], float)
+            h = np.array([p[3] for p in pieces], float)
+            uv = np.array([p[0] for p in pieces], float) + np.array(offset, float)
+            boxes = [p[4] for p in pieces]
+        else:
+            areas = stats[1:, cv2.CC_STAT_AREA].astype(float)
+            w = stats[1:, cv2.CC_STAT_WIDTH].astype(float)
+            h = stats[1:, cv2.CC_STAT_HEIGHT].astype(float)
+            uv = centroids[1:] + np.array(offset, float)
+            boxes = None
         min_area = 3.0 if not (np.isfinite(radius) and radius > 0) else max(3.0, 0.06 * np.pi * radius**2)
         keep = np.nonzero(areas >= min_area)[0]
         if keep.size == 0:
             return []
-        areas, w, h = areas[keep], w[keep], h[keep]
-        uv = centroids[1 + keep] + np.array(offset, float)
+        areas, w, h, uv = areas[keep], w[keep], h[keep], uv[keep]
         fill = areas / (np.pi * (np.maximum(w, h) / 2.0) ** 2)
         s_fill = np.clip(fill / 0.75, 0.0, 1.0) ** 2
         if np.isfinite(radius) and radius > 0:
@@ -281,19 +292,80 @@ class CueDetector:
             # No expected size: a cue is at least a few pixels across and not a big region.
             s_area = np.where((areas < 12) | (areas > 0.02 * self.width * self.height), 0.0, 1.0)
         if predicted is not None and np.all(np.isfinite(predicted)):
-            dist = np.linalg.norm(uv - predicted, axis=1)
+            pr = np.asarray(predicted, float).reshape(-1, 2)
+            dist = np.min(np.linalg.norm(uv[:, None, :] - pr[None], axis=-1), axis=1)
             s_dist = np.exp(-0.5 * (dist / max(window, 1.0)) ** 2)
         else:
             s_dist = np.ones_like(areas)
         score = s_fill * s_area * (0.5 + 0.5 * s_dist)
         if white and hsv is not None:
-            score = score * np.array([self._ring_darkness(hsv, stats[1 + k]) for k in keep])
+            score = score * np.array([self._ring_darkness(hsv, boxes[k]) for k in keep])
         order = np.argsort(-score)[:max_blobs]
         return [_Blob(uv[i], float(areas[i]), float(score[i])) for i in order if score[i] >= MIN_SCORE]
 
-    def _ring_darkness(self, hsv: np.ndarray, stat: np.ndarray) -> float:
-        """1 when the ring around a blob's box is as dark as the glove, 0 when as bright as the blob."""
-        x, y, w, h = (int(s) for s in stat[:4])
+    def _white_pieces(self, hsv: np.ndarray, labels: np.ndarray, stats: np.ndarray,
+                      centroids: np.ndarray, radius: float) -> list[tuple]:
+        """White components, each split into the dots it holds: ``(uv_local, area, w, h, box)``.
+
+        Seen obliquely, two palm dots can touch in the image and make one component. Such a
+        component has more than one brightness maximum (each dot is a shaded sphere, brightest
+        near its centre): thresholds rising from the seed level to ``peak`` are tried until the
+        component breaks into several cores of comparable size, far enough apart to be distinct
+        dots (at least 0.6 of the distance ``2 sqrt(A / (n pi))`` of ``n`` touching disks of total
+        area ``A``); the component's pixels are then shared among the cores by nearest core
+        (Voronoi), so each dot gets its own centroid. ``box`` is the whole component's box (the
+        dark ring a dot sits in surrounds the touching pair, not each dot).
+        """
+        out = []
+        seed_v = self.colors.white_seed_value
+        for j in range(1, stats.shape[0]):
+            x, y, w, h, area = (int(v) for v in stats[j, :5])
+            box = (x, y, w, h)
+            if area < 3:
+                continue
+            expected = np.pi * radius * radius if np.isfinite(radius) and radius > 0 else None
+            if area < 16 or (expected is not None and area < 1.5 * expected):
+                out.append((centroids[j], float(area), w, h, box))
+                continue
+            comp = labels[y:y + h, x:x + w] == j
+            val = hsv[y:y + h, x:x + w, 2]
+            vals = np.where(comp, val, 0)
+            peak = float(vals.max())
+            cores = None
+            for frac in (0.25, 0.4, 0.55, 0.7):
+                thr = seed_v + frac * (peak - seed_v)
+                m = (vals > thr).astype(np.uint8)
+                nc, _, cs, cc = cv2.connectedComponentsWithStats(m, connectivity=8)
+                if nc <= 2:
+                    continue
+                a = cs[1:, cv2.CC_STAT_AREA]
+                big = np.nonzero((a >= 3) & (a >= 0.2 * a.max()))[0]
+                if big.size < 2:
+                    continue
+                c = cc[1 + big]
+                d = np.linalg.norm(c[:, None] - c[None], axis=-1)
+                sep = 2.0 * np.sqrt(area / (np.pi * big.size))
+                if np.min(d[np.triu_indices(big.size, 1)]) >= 0.6 * sep:
+                    cores = c
+                    break
+            if cores is None:
+                out.append((centroids[j], float(area), w, h, box))
+                continue
+            ys, xs = np.nonzero(comp)
+            d2 = (xs[:, None] - cores[None, :, 0]) ** 2 + (ys[:, None] - cores[None, :, 1]) ** 2
+            own = np.argmin(d2, axis=1)
+            for k in range(len(cores)):
+                sel = own == k
+                if not np.any(sel):
+                    continue
+                px, py = xs[sel], ys[sel]
+                out.append((np.array([x + px.mean(), y + py.mean()]), float(sel.sum()),
+                            int(px.max() - px.min() + 1), int(py.max() - py.min() + 1), box))
+        return out
+
+    def _ring_darkness(self, hsv: np.ndarray, box: tuple[int, int, int, int]) -> float:
+        """1 when the ring around a blob's box ``(x, y, w, h)`` is as dark as the glove, 0 when as bright."""
+        x, y, w, h = box
         pad = max(2, (max(w, h) + 1) // 2)
         x0, y0 = max(0, x - pad), max(0, y - pad)
         x1, y1 = min(hsv.shape[1], x + w + pad), min(hsv.shape[0], y + h + pad)
@@ -304,13 +376,16 @@ class CueDetector:
         dark = np.mean(ring <= 0.5 * (self.colors.white_seed_value + self.colors.glove_value))
         return float(np.clip((dark - 0.3) / 0.5, 0.0, 1.0))
 
-    def _refine_white(self, hsv: np.ndarray, blob_uv_local: np.ndarray, radius: float) -> np.ndarray | None:
+    def _refine_white(self, hsv: np.ndarray, blob_uv_local: np.ndarray, radius: float,
+                      others_local: np.ndarray | None = None) -> np.ndarray | None:
         """Re-grow a palm dot at a local threshold; returns the centroid (local coords) or None.
 
         In a square around the seed, the threshold is ``floor + 0.25 (peak - floor)`` with ``floor``
         the glove's brightness on the square's border, so the whole silhouette of the shaded sphere
-        is kept. The square grows while the dot touches its border; a dot still touching it at the
-        largest size is merged with something bright, and None is returned (keep the seed blob).
+        is kept. Pixels nearer another dot (``others_local``, (n, 2)) than this one are left out,
+        so a touching neighbour is not grown into. The square grows while the dot touches its
+        border; a dot still touching it at the largest size is merged with something bright, and
+        None is returned (keep the seed blob).
         """
         cu, cv = int(round(blob_uv_local[0])), int(round(blob_uv_local[1]))
         for factor in (1.6, 2.4, 3.5):
@@ -325,7 +400,13 @@ class CueDetector:
             if peak - floor < 40:
                 return None
             thr = floor + 0.25 * (peak - floor)
-            mask = ((val >= thr) & (patch[..., 1] <= self.colors.white_max_saturation + 30)).astype(np.uint8)
+            keep = (val >= thr) & (patch[..., 1] <= self.colors.white_max_saturation + 30)
+            if others_local is not None and len(others_local):
+                gy, gx = np.mgrid[y0:y1, x0:x1]
+                own = (gx - blob_uv_local[0]) ** 2 + (gy - blob_uv_local[1]) ** 2
+                for ox, oy in others_local:
+                    keep &= own <= (gx - ox) ** 2 + (gy - oy) ** 2
+            mask = keep.astype(np.uint8)
             n, labels, stats, centroids = cv2.connectedComponentsWithStats(mask, connectivity=8)
             if n <= 1:
                 return None
@@ -365,26 +446,36 @@ class CueDetector:
     def find_whites(self, image_bgr: np.ndarray, predicted: np.ndarray | None, radius: float,
                     half: float | None, max_blobs: int = 3, hsv: np.ndarray | None = None,
                     origin: tuple[int, int] = (0, 0)) -> list[_Blob]:
-        """Palm-dot blobs near ``predicted`` (or in the whole frame), refined to sub-pixel centres."""
+        """Palm-dot blobs near ``predicted`` (or in the whole frame), refined to sub-pixel centres.
+
+        ``predicted`` is one position (2,) or several (n, 2); the window then spans them all, grown
+        by ``half``, and a blob's distance score is to the nearest of them.
+        """
         if hsv is None:
             if half is None or predicted is None or not np.all(np.isfinite(predicted)):
                 u0, v0, u1, v1 = 0, 0, self.width, self.height
                 predicted, half = None, float(max(self.width, self.height))
             else:
-                u0, v0, u1, v1 = self._window(predicted, half)
+                pr = np.asarray(predicted, float).reshape(-1, 2)
+                a, b = self._window(pr.min(axis=0), half), self._window(pr.max(axis=0), half)
+                u0, v0, u1, v1 = a[0], a[1], b[2], b[3]
                 if u1 - u0 < 3 or v1 - v0 < 3:
                     return []
             hsv = cv2.cvtColor(image_bgr[v0:v1, u0:u1], cv2.COLOR_BGR2HSV)
             origin = (u0, v0)
         blobs = self._blobs(self._white_mask(hsv), origin, predicted, radius,
                             half if half is not None else float(self.width), hsv=hsv, white=True,
-                            max_blobs=max_blobs)
+                            max_blobs=max(max_blobs, 8))
+        org = np.array(origin, float)
+        centres = np.array([b.uv for b in blobs]) - org if blobs else np.zeros((0, 2))
         out = []
-        for b in blobs:
+        for i, b in enumerate(blobs[:max_blobs]):
             r = radius if np.isfinite(radius) and radius > 0 else np.sqrt(b.area / np.pi)
-            local = b.uv - np.array(origin, float)
-            refined = self._refine_white(hsv, local, max(r, np.sqrt(b.area / np.pi)))
-            uv = b.uv if refined is None else refined + np.array(origin, float)
+            local = b.uv - org
+            near = centres[np.arange(len(centres)) != i]
+            near = near[np.sum((near - local) ** 2, axis=1) < (8.0 * r) ** 2]
+            refined = self._refine_white(hsv, local, max(r, np.sqrt(b.area / np.pi)), near)
+            uv = b.uv if refined is None else refined + org
             out.append(_Blob(uv, b.area, b.score))
         return out
 
@@ -470,27 +561,28 @@ class CueTracker:
         palm_pred = pred[:3]
         have_pred = np.all(np.isfinite(palm_pred), axis=1)
         r_palm = float(np.nanmean(radius[:3])) if np.any(np.isfinite(radius[:3])) else np.nan
-        found = []
         if np.any(have_pred) and np.all(self.lost[:3] < 8):
-            for i in range(3):
-                if not have_pred[i]:
-                    continue
-                blobs = d.find_whites(image_bgr, palm_pred[i], radius[i], self._half(i), max_blobs=1)
-                if blobs:
-                    found.append((i, blobs[0]))
-            # Two dots found near the same prediction: keep the better one.
-            taken: dict[int, tuple[int, _Blob]] = {}
-            for i, b in found:
-                key = None
-                for j, (_, other) in taken.items():
-                    if np.linalg.norm(other.uv - b.uv) < 1.0:
-                        key = j
-                if key is None:
-                    taken[i] = (i, b)
-                elif b.score > taken[key][1].score:
-                    taken[key] = (i, b)
-            for i, b in taken.values():
+            # One window around all predicted dots, blobs assigned to the predictions jointly.
+            half = max(self._half(i) for i in range(3) if have_pred[i])
+            blobs = d.find_whites(image_bgr, palm_pred[have_pred], r_palm, half, max_blobs=5)
+            for i, b in self._assign(palm_pred, have_pred, blobs, half):
                 uv[i], conf[i], rad[i] = b.uv, b.score, np.sqrt(b.area / np.pi)
+            got = np.isfinite(uv[:3, 0])
+            if got.sum() == 2 and have_pred.all():
+                # Two dots found: the image similarity taking their predictions onto them
+                # re-predicts the third (fast turns move the dots farther than the window).
+                (i, j), k = np.nonzero(got)[0], int(np.nonzero(~got)[0][0])
+                zi, zj = complex(*palm_pred[i]), complex(*palm_pred[j])
+                wi, wj = complex(*uv[i]), complex(*uv[j])
+                if abs(zj - zi) > 1e-6:
+                    zk = wi + (wj - wi) / (zj - zi) * (complex(*palm_pred[k]) - zi)
+                    guess = np.array([zk.real, zk.imag])
+                    again = [b for b in d.find_whites(image_bgr, guess, radius[k], half, max_blobs=3)
+                             if min(np.linalg.norm(b.uv - uv[i]), np.linalg.norm(b.uv - uv[j])) > 1.0]
+                    if again:
+                        b = min(again, key=lambda b: np.linalg.norm(b.uv - guess))
+                        if np.linalg.norm(b.uv - guess) < half:
+                            uv[k], conf[k], rad[k] = b.uv, b.score, np.sqrt(b.area / np.pi)
         if np.sum(np.isfinite(uv[:3, 0])) < 3 and not np.all(np.isfinite(uv[:3, 0])):
             n_found = int(np.sum(np.isfinite(uv[:3, 0])))
             if n_found < 2 or not np.all(self.lost[:3] < 8):
@@ -527,6 +619,31 @@ class CueTracker:
         self.radius = np.where(seen, rad, self.radius)
         self.lost = np.where(seen, 0, np.minimum(self.lost + 1, 1000))
         return CueSet(uv, seen, np.where(seen, conf, 0.0), rad, full_frame)
+
+    @staticmethod
+    def _assign(predicted: np.ndarray, have: np.ndarray, blobs: list[_Blob], gate: float
+                ) -> list[tuple[int, _Blob]]:
+        """Distinct blobs for the predicted dots, minimising ``sum (d / gate)^2 - score``.
+
+        A dot may stay unassigned at cost 1 (as if one gate away with no score); a blob farther
+        than ``gate`` from a prediction is not assigned to it.
+        """
+        dots = [i for i in range(len(predicted)) if have[i]]
+        options = list(range(len(blobs))) + [None] * len(dots)
+        best, best_cost = (), np.inf
+        for perm in set(itertools.permutations(options, len(dots))):
+            cost = 0.0
+            for i, j in zip(dots, perm, strict=True):
+                if j is None:
+                    cost += 1.0
+                    continue
+                dx = blobs[j].uv[0] - predicted[i][0]
+                dy = blobs[j].uv[1] - predicted[i][1]
+                dd = (dx * dx + dy * dy) / (gate * gate)
+                cost += np.inf if dd > 1.0 else dd - blobs[j].score
+            if cost < best_cost:
+                best, best_cost = perm, cost
+        return [(i, blobs[j]) for i, j in zip(dots, best, strict=True) if j is not None]
 
     @staticmethod
     def _best_triple(blobs: list[_Blob]) -> list[_Blob]:

@@ -12,6 +12,8 @@ so the hand is picked up again when it comes back.
 
 from __future__ import annotations
 
+import itertools
+
 import numpy as np
 
 from .camera import PinholeCamera
@@ -29,6 +31,15 @@ from .track import TrackFrame
 
 #: Frames without the palm after which the history is dropped.
 LOST_RESET_FRAMES = 3
+
+#: Frames after an acquisition during which every labelling and mirror solution is re-checked.
+CONFIRM_FRAMES = 5
+
+#: Consecutive frames with seen tips out of reach after which the other hypotheses are re-checked.
+REACQUIRE_FRAMES = 3
+
+#: Score (see :meth:`HandTracker._pose_score`) by which another hypothesis must beat the tracked one.
+SWITCH_MARGIN = 1.0
 
 
 class HandTracker:
@@ -61,6 +72,8 @@ class HandTracker:
         self.smoother.reset()
         self.previous: HandPosture | None = None
         self.lost_frames = 0
+        self.since_acquired = 0
+        self.unreachable_frames = 0
 
     # -------------------------------------------------------------- helpers
     def _prediction(self, t_s: float) -> tuple[HandPosture | None, CuePrediction | None]:
@@ -77,32 +90,65 @@ class HandTracker:
         r = np.concatenate([np.full(3, self.model.marker_radius_m), np.full(5, self.model.tip_radius_m)])
         return pred, CuePrediction(uv, self.camera.fx * r / pts[:, 2])
 
-    def _acquire(self, cues: CueSet) -> tuple[WristPose, np.ndarray]:
-        """Wrist pose with no history: every cyclic labelling of the dots, both solutions each."""
+    def _pose_score(self, pose: WristPose, cues: CueSet) -> float:
+        """How badly the seen tips fit a wrist pose (lower is better).
+
+        ``10 sum_k min(u_k, 1) + c + 100 [back of the hand turned away]``, where ``u_k`` is how far
+        (in margin units, see :mod:`fingers`) finger ``k``'s best abduction candidate is from
+        reaching its tip's line of sight, and ``c`` the distance of the lines of sight to the
+        fingers' reach (:func:`tip_consistency`). Each finger's term is capped and, with three or
+        more fingers seen, the worst one is dropped, so that one wrong tip cue (a highlight taken
+        for another colour) cannot outvote the others.
+        """
+        R, t = pose.rotation, pose.translation_m
+        seen = cues.tip_seen
         rays = self.camera.lines_of_sight(np.nan_to_num(cues.tip_uv_px[1:]))
-        best = None
-        for shift in range(3):
-            order = np.roll(np.arange(3), shift)
+        origin, dirs = -(R.T @ t), rays @ R
+        _, margin, _ = self.fingers.evaluate(origin, dirs, self.fingers.q0_grid)
+        unreach = np.sort(np.minimum(np.maximum(0.0, -margin.max(axis=1))[seen[1:]], 1.0))
+        if unreach.size >= 3:
+            unreach = unreach[:-1]
+        score = 10.0 * float(unreach.sum()) + tip_consistency(self.samples, self.camera, pose,
+                                                               cues.tip_uv_px, seen)
+        # The back of the hand (markers' side, -Y) must face the camera.
+        facing = float((R @ np.array([0.0, -1.0, 0.0])) @ (-t)) > 0
+        return score + (0.0 if facing else 100.0)
+
+    def _hypotheses(self, cues: CueSet) -> list[tuple[float, WristPose, np.ndarray]]:
+        """Wrist poses with no history: every labelling of the dots, both solutions each, best first.
+
+        All six labellings are tried (not only those with the model's winding): near edge-on views
+        the image triangle's winding is not reliable.
+        """
+        out = []
+        for perm in itertools.permutations(range(3)):
+            order = np.array(perm)
             try:
                 sols = palm_pose_solutions(self.camera, self.model.markers_hand_m, cues.palm_uv_px[order])
             except TrackingError:
                 continue
-            for s in sols:
-                R, t = s.pose.rotation, s.pose.translation_m
-                # Fingers that cannot reach their tips' lines of sight, plus the reach distance.
-                origin, dirs = -(R.T @ t), rays @ R
-                _, margin, _ = self.fingers.evaluate(origin, dirs, self.fingers.q0_grid)
-                unreach = np.maximum(0.0, -margin.max(axis=1))[cues.tip_seen[1:]].sum()
-                score = 10.0 * unreach + tip_consistency(self.samples, self.camera, s.pose,
-                                                         cues.tip_uv_px, cues.tip_seen)
-                # The back of the hand (markers' side, -Y) must face the camera.
-                facing = float((R @ np.array([0.0, -1.0, 0.0])) @ (-t)) > 0
-                score += 0.0 if facing else 100.0
-                if best is None or score < best[0]:
-                    best = (score, s.pose, order)
-        if best is None:
+            for sol in sols:
+                out.append((self._pose_score(sol.pose, cues), sol.pose, order))
+        out.sort(key=lambda h: h[0])
+        return out
+
+    def _acquire(self, cues: CueSet) -> tuple[WristPose, np.ndarray]:
+        """Wrist pose with no history (the best of :meth:`_hypotheses`) and the dots' labelling."""
+        hyps = self._hypotheses(cues)
+        if not hyps:
             raise TrackingError("no wrist pose fits the palm dots")
-        return best[1], best[2]
+        return hyps[0][1], hyps[0][2]
+
+    def _relabel(self, cues: CueSet, order: np.ndarray) -> CueSet:
+        if np.array_equal(order, np.arange(3)):
+            return cues
+        uv = cues.uv_px.copy()
+        uv[:3] = cues.palm_uv_px[order]
+        for name in ("last", "velocity", "radius", "lost"):
+            arr = getattr(self.cues, name)
+            arr[:3] = arr[:3][order]
+        self.cues.last[:3] = uv[:3]
+        return CueSet(uv, cues.seen, cues.confidence, cues.radius_px, cues.full_frame)
 
     # -------------------------------------------------------------- main
     def lost(self, frame: int, time_s: float, reason: str, cues: CueSet | None = None) -> TrackFrame:
@@ -132,17 +178,28 @@ class HandTracker:
         try:
             if pred is None:
                 wrist, order = self._acquire(cues)
-                if not np.array_equal(order, np.arange(3)):
-                    uv = cues.uv_px.copy()
-                    uv[:3] = cues.palm_uv_px[order]
-                    cues = CueSet(uv, cues.seen, cues.confidence, cues.radius_px, cues.full_frame)
-                    self.cues.last[:3] = uv[:3]
+                cues = self._relabel(cues, order)
                 q_pred = None
+                self.since_acquired = 0
+                self.unreachable_frames = 0
             else:
                 sols = palm_pose_solutions(self.camera, self.model.markers_hand_m, cues.palm_uv_px,
                                            previous=pred.wrist)
                 wrist = sols[choose_solution(sols, previous_rotation=pred.wrist.rotation)].pose
                 q_pred = np.clip(pred.angles_rad, self.model.lower_rad, self.model.upper_rad)
+                self.since_acquired += 1
+                if self.since_acquired < CONFIRM_FRAMES or self.unreachable_frames >= REACQUIRE_FRAMES:
+                    # Keep the other labellings and mirror solutions alive for a few frames after
+                    # an acquisition, and whenever the tips stay out of reach: switch when one
+                    # fits the seen tips clearly better than the tracked pose.
+                    hyps = self._hypotheses(cues)
+                    if hyps and hyps[0][0] < self._pose_score(wrist, cues) - SWITCH_MARGIN:
+                        wrist = hyps[0][1]
+                        cues = self._relabel(cues, hyps[0][2])
+                        q_pred = None
+                        self.smoother.reset()
+                        self.since_acquired = 0
+                    self.unreachable_frames = 0
         except TrackingError as exc:
             return self.lost(frame, time_s, str(exc), cues)
         self.lost_frames = 0
@@ -152,8 +209,10 @@ class HandTracker:
         rays = self.camera.lines_of_sight(np.nan_to_num(cues.tip_uv_px))
         fit = self.fingers.fit(R, t, rays[1:], seen[1:], None if q_pred is None else q_pred[1:])
         q[1:] = np.where(seen[1:, None], fit.angles_rad, q[1:])
-        for i in np.nonzero(seen[1:] & ~fit.reachable)[0]:
+        unreachable = np.nonzero(seen[1:] & ~fit.reachable)[0]
+        for i in unreachable:
             warnings.append(f"{FINGER_NAMES[i + 1]} tip cue out of reach; nearest posture kept")
+        self.unreachable_frames = self.unreachable_frames + 1 if unreachable.size else 0
         if seen[0]:
             th = self.thumb.fit(R, t, rays[0], q[0])
             q[0] = th.q_rad
