@@ -11,8 +11,9 @@ wrist is then ``R_wrist = R_cam R_h^T``, ``t_wrist = p_cam - R_wrist g_h``, so t
 
 The motion: from a start pose above the grasp (offset against the approach and to the side, turned
 about the approach), a minimum-jerk reach to the grasp pose with an open pinch, a pause, the pinch
-closing, a hold. The demonstration is then rendered by the project's glove renderer and tracked by
-the tracker: the grasp trials run the whole vision chain.
+closing with the wrist held still (the desired TCP pose then follows the fingers), a hold. The
+demonstration is then rendered by the project's glove renderer and tracked by the tracker: the grasp
+trials run the whole vision chain.
 """
 
 from __future__ import annotations
@@ -145,6 +146,16 @@ def make_demonstration(model: HandModel, hand_camera: PinholeCamera, setup: Serv
     g_h, R_h, _ = hand_grasp_frames(model, q)
     R_wrist = R_cam @ np.swapaxes(R_h, 1, 2)
     t_wrist = p_cam - np.einsum("nij,nj->ni", R_wrist, g_h)
+    # While the pinch closes the operator holds the wrist still: the grasp frame then moves with the
+    # fingers, and so does the desired TCP pose (forwards through the mapping).
+    k_close = int(np.searchsorted(t, plan.closing_time_s))
+    if k_close < n:
+        R_wrist[k_close:] = R_wrist[k_close]
+        t_wrist[k_close:] = t_wrist[k_close]
+        R_cam_c = R_wrist[k_close:] @ R_h[k_close:]
+        p_cam_c = np.einsum("nij,nj->ni", R_wrist[k_close:], g_h[k_close:]) + t_wrist[k_close:]
+        T[k_close:, :3, :3] = R_map @ R_cam_c
+        T[k_close:, :3, 3] = p_cam_c @ M[:3, :3].T + M[:3, 3]
     fingers, markers = hand_points_camera(model, R_wrist, t_wrist, q)
     pts = np.concatenate([fingers.reshape(n, -1, 3), markers], axis=1)
     behind = np.flatnonzero(np.any(pts[..., 2] <= 0.05, axis=1))

@@ -134,22 +134,101 @@ def grasp_frame(thumb_tip_m: np.ndarray, index_tip_m: np.ndarray,
     return point, np.column_stack([np.cross(y, z), y, z]), dist
 
 
-def grasp_sample(frame: TrackFrame, model: HandModel, setup: ServoSetup,
-                 transform_handcam_to_robot: tuple[np.ndarray, np.ndarray],
-                 aperture_range_m: tuple[float, float]) -> GraspSample | None:
-    """The desired gripper state of one frame, or None when the frame has no usable posture."""
+@dataclass(frozen=True)
+class HandGrasp:
+    """The grasp geometry of one tracked frame, in the hand frame, with the wrist pose.
+
+    Attributes
+    ----------
+    rotation, translation_m:
+        Wrist pose in the glove camera (``p_cam = R p_hand + t``).
+    point_hand_m:
+        Midpoint of the thumb and index tips, hand frame (3,).
+    gap_hand_m:
+        Vector from the thumb tip to the index tip, hand frame (3,).
+    weight:
+        1 when both tips were seen, lower when one was inferred (occluded).
+    """
+
+    rotation: np.ndarray
+    translation_m: np.ndarray
+    point_hand_m: np.ndarray
+    gap_hand_m: np.ndarray
+    weight: float
+
+
+#: Weight of a frame whose thumb or index tip was inferred rather than seen.
+OCCLUDED_WEIGHT = 0.1
+
+
+def hand_grasp(frame: TrackFrame) -> HandGrasp | None:
+    """The :class:`HandGrasp` of a frame, or None when it has no usable posture."""
     if not frame.ok or frame.points_camera_m is None or frame.posture is None:
         return None
+    R, t = frame.posture.wrist.rotation, frame.posture.wrist.translation_m
+    thumb, index = frame.points_camera_m[0, 3], frame.points_camera_m[1, 3]
+    if not np.all(np.isfinite(index - thumb)):
+        return None
+    weight = OCCLUDED_WEIGHT if ("thumb" in frame.occluded or "index" in frame.occluded) else 1.0
+    return HandGrasp(R, t, R.T @ ((thumb + index) / 2 - t), R.T @ (index - thumb), weight)
+
+
+def smooth_hand_grasps(times_s: np.ndarray, grasps: Sequence[HandGrasp | None],
+                       sigma_s: float) -> list[HandGrasp | None]:
+    """Smooth the hand-frame grasp geometry over time (the wrist pose is kept as tracked).
+
+    The tracker's wrist pose is accurate, but each fingertip comes from one image cue whose depth
+    along the line of sight is ambiguous, so the thumb-index geometry is the noisy part. In the hand
+    frame it changes only as the fingers move, so it is replaced by a Gaussian-weighted mean over the
+    neighbouring tracked frames (standard deviation ``sigma_s``; frames with an inferred tip count
+    :data:`OCCLUDED_WEIGHT`): ``x_i = sum_j w_j g(t_i - t_j) x_j / sum_j w_j g(t_i - t_j)``, the closing
+    axis renormalised. ``sigma_s = 0`` returns the input.
+    """
+    if sigma_s <= 0:
+        return list(grasps)
+    idx = [i for i, g in enumerate(grasps) if g is not None]
+    if not idx:
+        return list(grasps)
+    t = np.asarray(times_s, dtype=float)[idx]
+    w0 = np.array([grasps[i].weight for i in idx])
+    pts = np.array([grasps[i].point_hand_m for i in idx])
+    gaps = np.array([grasps[i].gap_hand_m for i in idx])
+    W = w0[None, :] * np.exp(-0.5 * ((t[:, None] - t[None, :]) / sigma_s) ** 2)
+    W /= W.sum(axis=1, keepdims=True)
+    pts_s, gaps_s = W @ pts, W @ gaps
+    out = list(grasps)
+    for k, i in enumerate(idx):
+        g = grasps[i]
+        out[i] = HandGrasp(g.rotation, g.translation_m, pts_s[k], gaps_s[k], g.weight)
+    return out
+
+
+def grasp_sample_from_hand(grasp: HandGrasp, model: HandModel, setup: ServoSetup,
+                           transform_handcam_to_robot: tuple[np.ndarray, np.ndarray],
+                           aperture_range_m: tuple[float, float]) -> GraspSample | None:
+    """The desired gripper state of a :class:`HandGrasp` (module docstring), or None if degenerate."""
     M, R_map = transform_handcam_to_robot
-    found = grasp_frame(frame.points_camera_m[0, 3], frame.points_camera_m[1, 3],
-                        frame.posture.wrist.rotation[:, 1])
+    R, t = grasp.rotation, grasp.translation_m
+    point_cam = R @ grasp.point_hand_m + t
+    half = 0.5 * (R @ grasp.gap_hand_m)
+    found = grasp_frame(point_cam - half, point_cam + half, R[:, 1])
     if found is None:
         return None
-    point_cam, R_cam, dist = found
+    _, R_cam, dist = found
     position = M[:3, :3] @ point_cam + M[:3, 3]
     aperture = setup.scale * (dist - 2 * model.tip_radius_m + setup.aperture_margin_m)
     aperture = float(np.clip(aperture, aperture_range_m[0], aperture_range_m[1]))
     return GraspSample(position, R_map @ R_cam, aperture)
+
+
+def grasp_sample(frame: TrackFrame, model: HandModel, setup: ServoSetup,
+                 transform_handcam_to_robot: tuple[np.ndarray, np.ndarray],
+                 aperture_range_m: tuple[float, float]) -> GraspSample | None:
+    """The desired gripper state of one frame (no smoothing), or None when it has no usable posture."""
+    grasp = hand_grasp(frame)
+    if grasp is None:
+        return None
+    return grasp_sample_from_hand(grasp, model, setup, transform_handcam_to_robot, aperture_range_m)
 
 
 @dataclass(frozen=True)
@@ -223,38 +302,6 @@ class DesiredTrajectory:
         T[:, :3, 3] = out[:, :3]
         return T, out[:, 3]
 
-    def features(self, points_tcp_m: np.ndarray, camera: PinholeCamera, times_s: np.ndarray,
-                 dt_s: float = 1e-3) -> tuple[np.ndarray, np.ndarray]:
-        """Desired features and their rate at ``times_s`` (M,).
-
-        Parameters
-        ----------
-        points_tcp_m:
-            Gripper feature points in the TCP frame, (n, 3).
-        camera:
-            The robot camera (with its pose in the robot world).
-
-        Returns
-        -------
-        s_px, s_dot_px_s:
-            Shapes (M, 2 n), stacked ``(u_0, v_0, u_1, v_1, ...)``, pixels and pixels per second.
-        """
-        times = np.atleast_1d(np.asarray(times_s, dtype=float))
-        pts = np.asarray(points_tcp_m, dtype=float)
-
-        def project(t):
-            T, _ = self.sample(t)
-            world = np.einsum("mij,nj->mni", T[:, :3, :3], pts) + T[:, None, :3, 3]
-            return camera.project_world(world).reshape(len(t), -1)
-
-        s = project(times)
-        lo = np.maximum(times - dt_s, self.times_s[0])
-        hi = np.minimum(times + dt_s, self.times_s[-1])
-        span = np.where(hi - lo > 0, hi - lo, 1.0)
-        s_dot = (project(hi) - project(lo)) / span[:, None]
-        s_dot[(hi - lo) <= 0] = 0.0
-        return s, s_dot
-
 
 def _step_too_fast(a: GraspSample, b: GraspSample, dt: float, setup: ServoSetup) -> bool:
     dp = float(np.linalg.norm(b.position_m - a.position_m))
@@ -298,7 +345,9 @@ def desired_from_track(frames: Sequence[TrackFrame], model: HandModel, setup: Se
     if np.any(np.diff(times) <= 0):
         raise DesiredTrajectoryError("frame times of the track do not increase; check its 'time' fields")
     mapping = setup.transform_handcam_to_robot(hand_camera)
-    samples = [grasp_sample(f, model, setup, mapping, aperture_range_m) for f in frames]
+    grasps = smooth_hand_grasps(times, [hand_grasp(f) for f in frames], setup.hand_smoothing_s)
+    samples = [None if g is None else grasp_sample_from_hand(g, model, setup, mapping, aperture_range_m)
+               for g in grasps]
     good = [i for i, s in enumerate(samples) if s is not None]
     if not good:
         reasons = sorted({f.reason or "no thumb/index tips" for f in frames})

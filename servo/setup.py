@@ -73,6 +73,9 @@ class ServoSetup:
         Longest run of frames that are not ok bridged by interpolation (longer: the pose is held).
     aperture_margin_m:
         Added to the gap between the thumb and index tip surfaces to get the gripper aperture.
+    hand_smoothing_s:
+        Standard deviation (seconds) of the smoothing of the thumb-index grasp geometry in the hand
+        frame (:func:`servo.desired.smooth_hand_grasps`); 0 for none.
     """
 
     transform_handcam_to_operator: np.ndarray
@@ -83,6 +86,7 @@ class ServoSetup:
     max_angular_speed_rad_s: float
     max_gap_s: float
     aperture_margin_m: float
+    hand_smoothing_s: float = 0.0
 
     def __post_init__(self):
         for name, shape in (("transform_handcam_to_operator", (4, 4)), ("rotation", (3, 3)),
@@ -163,6 +167,7 @@ def setup_from_dict(data: dict, path: str = "<setup>") -> ServoSetup:
                                                      "desired.max_angular_speed_deg_s", path, positive=True)),
         max_gap_s=_number(desired, "max_gap_s", "desired.max_gap_s", path, nonneg=True),
         aperture_margin_m=_number(desired, "aperture_margin_m", "desired.aperture_margin_m", path),
+        hand_smoothing_s=_number(desired, "hand_smoothing_s", "desired.hand_smoothing_s", path, nonneg=True),
     )
 
 

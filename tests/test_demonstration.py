@@ -1,5 +1,7 @@
 """Demonstrations are made backwards from the grasp: forwards through the mapping they land on it."""
 
+from dataclasses import replace
+
 import numpy as np
 import pytest
 
@@ -28,18 +30,30 @@ def _truth_frames(model, seq):
 
 @pytest.mark.parametrize("seed", [0, 1])
 def test_demonstration_maps_back_onto_the_desired_poses(model, seed):
-    setup = load_setup()
+    setup = replace(load_setup(), hand_smoothing_s=0.0)  # exact inverse: no smoothing of the grasp
     G = _grasp(0.5, 0.05 * seed)
     demo = make_demonstration(model, CAM, setup, G, 0.07, np.random.default_rng(seed))
     desired = desired_from_track(_truth_frames(model, demo.sequence), model, setup, (0.0, 0.08), CAM)
-    assert set(desired.sources) == {"tracked"}
-    np.testing.assert_allclose(desired.positions_m, demo.transform_tcp_to_world[:, :3, 3], atol=1e-9)
-    np.testing.assert_allclose(desired.rotations, demo.transform_tcp_to_world[:, :3, :3], atol=1e-9)
-    # It ends at the grasp, with the pinch open until closing time and closed at the end.
-    np.testing.assert_allclose(desired.positions_m[-1], G[:3, 3], atol=1e-9)
     before = desired.times_s < demo.closing_time_s
+    # The fast turn of the thumb-index axis as the tips meet may be bridged; the reach never is.
+    assert set(np.array(desired.sources)[before]) == {"tracked"}
+    tracked = np.array(desired.sources) == "tracked"
+    np.testing.assert_allclose(desired.positions_m[tracked], demo.transform_tcp_to_world[tracked, :3, 3],
+                               atol=1e-9)
+    np.testing.assert_allclose(desired.rotations[tracked], demo.transform_tcp_to_world[tracked, :3, :3],
+                               atol=1e-9)
+    # It ends at the grasp, with the pinch open until closing time and closed at the end.
+    np.testing.assert_allclose(desired.positions_m[before][-1], G[:3, 3], atol=1e-9)
     np.testing.assert_allclose(desired.apertures_m[before], 0.07, atol=1e-3)
     assert desired.apertures_m[-1] < 0.005
+    # The wrist is held still while the pinch closes.
+    closing = demo.sequence.translations_m[before.sum():]
+    np.testing.assert_allclose(closing - closing[0], 0.0, atol=1e-12)
+    # With the default smoothing the reach is unchanged (the grasp geometry is constant there), but
+    # for the frames within a few smoothing widths of the closing.
+    smooth = desired_from_track(_truth_frames(model, demo.sequence), model, load_setup(), (0.0, 0.08), CAM)
+    early = desired.times_s < demo.closing_time_s - 4 * load_setup().hand_smoothing_s
+    np.testing.assert_allclose(smooth.positions_m[early], desired.positions_m[early], atol=1e-7)
 
 
 def test_demonstration_out_of_view_is_a_clear_error(model):

@@ -1,5 +1,7 @@
 """Desired gripper trajectory from a posture track: geometry, mapping, bridging, features."""
 
+from dataclasses import replace
+
 import numpy as np
 import pytest
 
@@ -127,7 +129,7 @@ def test_no_ok_frame_is_a_clear_error(model):
         desired_from_track(frames, model, load_setup(), APERTURE)
 
 
-def test_sample_interpolates_knots_and_features_rate(model):
+def test_sample_interpolates_knots_with_continuous_velocity(model):
     setup = load_setup()
     frames = [_frame(model, k, np.array([0.05 * np.sin(k / 6), 0.0, 0.5 + 0.003 * k])) for k in range(30)]
     d = desired_from_track(frames, model, setup, APERTURE)
@@ -135,19 +137,43 @@ def test_sample_interpolates_knots_and_features_rate(model):
     np.testing.assert_allclose(T[:, :3, 3], d.positions_m, atol=1e-12)
     assert np.all(rotation_angle_deg(T[:, :3, :3], d.rotations) < 1e-5)
     np.testing.assert_allclose(ap, d.apertures_m, atol=1e-12)
-    K = np.array([[800.0, 0, 320], [0, 800, 240], [0, 0, 1]])
-    from robots.camera import look_at
+    # C1 at the knots: the velocity just before a knot equals the velocity just after it.
+    h = 1e-6
+    knots = d.times_s[5:25]
+    before = (d.sample(knots)[0][:, :3, 3] - d.sample(knots - h)[0][:, :3, 3]) / h
+    after = (d.sample(knots + h)[0][:, :3, 3] - d.sample(knots)[0][:, :3, 3]) / h
+    np.testing.assert_allclose(before, after, atol=1e-3)
 
-    cam = PinholeCamera(K, np.zeros(5), 640, 480, look_at([1.4, 0.0, 0.8], [0.45, 0.0, 0.2]))
-    pts = np.array([[0.0, -0.04, -0.1], [0.0, 0.04, -0.1], [0.04, 0.0, -0.1]])
-    times = np.linspace(0.1, 0.8, 9)
-    s, s_dot = d.features(pts, cam, times)
-    Ts, _ = d.sample(times)
-    world = np.einsum("mij,nj->mni", Ts[:, :3, :3], pts) + Ts[:, None, :3, 3]
-    np.testing.assert_allclose(s, cam.project_world(world).reshape(9, -1), atol=1e-9)
-    h = 1e-4
-    fd = (d.features(pts, cam, times + h)[0] - d.features(pts, cam, times - h)[0]) / (2 * h)
-    np.testing.assert_allclose(s_dot, fd, rtol=1e-3, atol=0.05)
+
+def test_hand_frame_smoothing_removes_tip_depth_noise(model):
+    """Noise along the index tip's line of sight (the tracker's ambiguity) is averaged out.
+
+    A Gaussian of standard deviation 0.15 s at 30 frames/s averages about 2 sqrt(pi) 4.5 = 16 frames,
+    so the axis error should drop about four-fold; the test asks for two.
+    """
+    rng = np.random.default_rng(7)
+    frames, clean = [], []
+    for k in range(150):
+        f = _frame(model, k, np.array([0.0, 0.0, 0.5 + 0.001 * np.sin(k / 20)]))
+        clean.append(f)
+        pts = f.points_camera_m.copy()
+        ray = pts[1, 3] / np.linalg.norm(pts[1, 3])
+        pts[1, 3] += rng.normal(0.0, 0.012) * ray
+        frames.append(TrackFrame(frame=k, time_s=f.time_s, ok=True, posture=f.posture, points_camera_m=pts,
+                                 markers_camera_m=f.markers_camera_m))
+    # No jump detection here: compare the smoothing alone.
+    base = replace(load_setup(), max_speed_m_s=100.0, max_angular_speed_rad_s=1000.0)
+    truth = desired_from_track(clean, model, base, APERTURE)
+    raw = desired_from_track(frames, model, replace(base, hand_smoothing_s=0.0), APERTURE)
+    smooth = desired_from_track(frames, model, replace(base, hand_smoothing_s=0.15), APERTURE)
+    inner = slice(15, -15)
+    err_raw = np.median(rotation_angle_deg(raw.rotations, truth.rotations)[inner])
+    err_smooth = np.median(rotation_angle_deg(smooth.rotations, truth.rotations)[inner])
+    assert err_smooth < 0.5 * err_raw
+    pos_raw = np.linalg.norm(raw.positions_m - truth.positions_m, axis=1)[inner]
+    pos_smooth = np.linalg.norm(smooth.positions_m - truth.positions_m, axis=1)[inner]
+    assert np.median(pos_smooth) < 0.5 * np.median(pos_raw)
+    assert load_setup().hand_smoothing_s > 0  # on by default
 
 
 def test_min_jerk_and_slerp():
