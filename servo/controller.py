@@ -189,16 +189,19 @@ class QPController:
     def solve(self) -> tuple[np.ndarray, SolveStatus, float]:
         """Solve the built QP with the fallbacks of the module docstring: ``(q̇, status, solve seconds)``."""
         t0 = time.perf_counter()
+        n = self._zero.size
         x = self.backend.solve(self.P, self.c, self.A, self.l, self.u)
         if x is not None:
-            return x, SolveStatus.SOLVED, time.perf_counter() - t0
+            # The box rows (joint velocity and position limits) hold only to the solver's tolerance
+            # (OSQP: ~1e-6 rad past a joint limit); clipping onto the box makes them exact.
+            return np.clip(x, self.l[:n], self.u[:n]), SolveStatus.SOLVED, time.perf_counter() - t0
         if self._soft.any():
             lower, upper = self.l.copy(), self.u.copy()
             lower[self._soft] = -INF
             upper[self._soft] = INF
             x = self.backend.solve(self.P, self.c, self.A, lower, upper)
             if x is not None:
-                return x, SolveStatus.RELAXED_FOV, time.perf_counter() - t0
+                return np.clip(x, lower[:n], upper[:n]), SolveStatus.RELAXED_FOV, time.perf_counter() - t0
         return self._zero.copy(), SolveStatus.STOPPED, time.perf_counter() - t0
 
     def step(self, q: np.ndarray, s_px: np.ndarray | None, s_star_px: np.ndarray,
