@@ -291,15 +291,21 @@ class CueDetector:
         else:
             # No expected size: a cue is at least a few pixels across and not a big region.
             s_area = np.where((areas < 12) | (areas > 0.02 * self.width * self.height), 0.0, 1.0)
+        s_near = np.zeros_like(areas)
         if predicted is not None and np.all(np.isfinite(predicted)):
             pr = np.asarray(predicted, float).reshape(-1, 2)
             dist = np.min(np.linalg.norm(uv[:, None, :] - pr[None], axis=-1), axis=1)
             s_dist = np.exp(-0.5 * (dist / max(window, 1.0)) ** 2)
+            if np.isfinite(radius) and radius > 0:
+                s_near = np.exp(-0.5 * (dist / max(2.0 * radius, 3.0)) ** 2)
         else:
             s_dist = np.ones_like(areas)
         score = s_fill * s_area * (0.5 + 0.5 * s_dist)
         if white and hsv is not None:
-            score = score * np.array([self._ring_darkness(hsv, boxes[k]) for k in keep])
+            # A dot on the hand's silhouette has background, not glove, around part of it: a blob
+            # of the expected size right where the posture predicts a dot needs no dark ring.
+            ring = np.array([self._ring_darkness(hsv, boxes[k]) for k in keep])
+            score = score * (ring + (1.0 - ring) * s_near)
         order = np.argsort(-score)[:max_blobs]
         return [_Blob(uv[i], float(areas[i]), float(score[i])) for i in order if score[i] >= MIN_SCORE]
 
@@ -331,11 +337,17 @@ class CueDetector:
             val = hsv[y:y + h, x:x + w, 2]
             vals = np.where(comp, val, 0)
             peak = float(vals.max())
+            big = expected * 4.0 if expected is not None else 0.02 * self.width * self.height
+            if area > big:
+                # A bright background the dot touches: keep only the dot-sized cores brighter
+                # than it (centroids of the brightest part; coarser than a whole dot's).
+                out.extend(self._bright_cores(vals, x, y, seed_v, peak, expected))
+                continue
             cores = None
-            for frac in (0.25, 0.4, 0.55, 0.7):
+            for frac in (0.25, 0.45, 0.6, 0.7, 0.8, 0.87):
                 thr = seed_v + frac * (peak - seed_v)
                 m = (vals > thr).astype(np.uint8)
-                nc, _, cs, cc = cv2.connectedComponentsWithStats(m, connectivity=8)
+                nc, _, cs, cc = cv2.connectedComponentsWithStats(m, connectivity=4)
                 if nc <= 2:
                     continue
                 a = cs[1:, cv2.CC_STAT_AREA]
@@ -362,6 +374,22 @@ class CueDetector:
                 out.append((np.array([x + px.mean(), y + py.mean()]), float(sel.sum()),
                             int(px.max() - px.min() + 1), int(py.max() - py.min() + 1), box))
         return out
+
+    def _bright_cores(self, vals: np.ndarray, x: int, y: int, seed_v: float, peak: float,
+                      expected: float | None) -> list[tuple]:
+        """Dot-sized cores of a large bright region, at the lowest level that isolates some."""
+        largest = 2.5 * expected if expected is not None else 400.0
+        for frac in (0.45, 0.6, 0.7, 0.8, 0.87):
+            m = (vals > seed_v + frac * (peak - seed_v)).astype(np.uint8)
+            nc, _, cs, cc = cv2.connectedComponentsWithStats(m, connectivity=4)
+            found = []
+            for k in range(1, nc):
+                cx, cy, cw, ch, ca = (int(v) for v in cs[k, :5])
+                if ca >= 4 and ca <= largest and ca >= 0.5 * np.pi * (max(cw, ch) / 2.0) ** 2:
+                    found.append((cc[k] + [x, y], float(ca), cw, ch, (x + cx, y + cy, cw, ch)))
+            if found:
+                return found
+        return []
 
     def _ring_darkness(self, hsv: np.ndarray, box: tuple[int, int, int, int]) -> float:
         """1 when the ring around a blob's box ``(x, y, w, h)`` is as dark as the glove, 0 when as bright."""
