@@ -11,6 +11,7 @@ import os
 import time
 from collections.abc import Callable
 from concurrent.futures import Executor
+from dataclasses import replace
 from pathlib import Path
 
 from .report import write_report
@@ -18,11 +19,19 @@ from .trials import TrialConfig, TrialRecord, _model, _setup, run_trial_record, 
 
 
 def compare(n: int, config: TrialConfig, out_dir: str | os.PathLike, executor: Executor | None = None,
-            progress: Callable[[int, int], None] | None = None, pages: bool = True) -> dict:
-    """Run ``n`` trials per feature set and write the report into ``out_dir``; returns the report."""
+            progress: Callable[[int, int], None] | None = None, pages: bool = True,
+            ablation: bool = True) -> dict:
+    """Run ``n`` trials per feature set and write the report into ``out_dir``; returns the report.
+
+    With ``ablation`` (and tracked vision), the same trials are run again with perfect tracking
+    (``vision="truth"``), so the report separates what the vision costs from what the controller does.
+    """
     start = time.perf_counter()
     results = run_trials(range(n), config, executor=executor, progress=progress)
     elapsed = time.perf_counter() - start
+    truth = None
+    if ablation and config.vision != "truth":
+        truth = run_trials(range(n), replace(config, vision="truth"), executor=executor)
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     examples: dict[str, TrialRecord] = {}
@@ -38,7 +47,7 @@ def compare(n: int, config: TrialConfig, out_dir: str | os.PathLike, executor: E
             "latency (s)": config.latency_s, "frame drops": config.drop_probability,
             "wall time (s)": round(elapsed, 1),
             "trials per second": round(n / elapsed, 2) if elapsed > 0 else None}
-    return write_report(out, results, examples, meta, page_names)
+    return write_report(out, results, examples, meta, page_names, ablation=truth)
 
 
 def write_trial_pages(examples: dict[str, TrialRecord], config: TrialConfig, out: Path) -> dict[str, str]:

@@ -19,6 +19,7 @@ from __future__ import annotations
 import json
 import math
 import os
+import re
 from collections import Counter
 from collections.abc import Sequence
 from pathlib import Path
@@ -97,20 +98,32 @@ def _mean(values) -> float:
 
 
 def _reason_kind(reason: str | None) -> str:
-    """A reason with its numbers removed, so alike failures are counted together."""
+    """A reason with its numbers replaced by ``#``, so alike failures are counted together."""
     if not reason:
         return "unknown"
-    words = []
-    for word in reason.replace(";", " ;").split():
-        words.append("#" if any(ch.isdigit() for ch in word) else word)
-    return " ".join(words).replace(" ;", ";")
+    return re.sub(r"-?\d+(\.\d+)?", "#", reason)
 
 
-def markdown(summary: dict, meta: dict, plots: Sequence[str], pages: dict[str, str]) -> str:
-    """The Markdown report: the figures table, failures, plots and trial pages."""
+def markdown(summary: dict, meta: dict, plots: Sequence[str], pages: dict[str, str],
+             ablation: dict | None = None) -> str:
+    """The Markdown report: the figures table, failures, plots, trial pages and the ablation."""
     sets = list(summary)
     lines = [f"# handservo comparison report: {', '.join(sets)} gripper feature points", ""]
     lines += [f"- {k}: {v}" for k, v in meta.items()] + [""]
+    lines += figures_table(summary)
+    if ablation:
+        lines += ["## Ablation: the same trials with perfect tracking", "",
+                  "The demonstrations' true postures replace rendering and tracking, so what remains is "
+                  "the controller and the feature set; the difference to the table above is what the "
+                  "vision costs.", ""]
+        lines += figures_table(ablation)
+    return "\n".join(lines + _tail(summary, plots, pages))
+
+
+def figures_table(summary: dict) -> list[str]:
+    """The table of figures, one column per feature set, with the success intervals and failures."""
+    sets = list(summary)
+    lines = []
     rows = [("trials", "trials", "{:d}"), ("failed (not run to the end)", "failed", "{:d}"),
             ("success rate", "success_rate", "{:.1%}"),
             ("feature error RMS (px)", "feature_error_px_rms", "{:.2f}"),
@@ -142,13 +155,18 @@ def markdown(summary: dict, meta: dict, plots: Sequence[str], pages: dict[str, s
             lines.append(f"Unsuccessful trials with {s} points, by reason:")
             lines += [f"- {count} x {reason}" for reason, count in reasons.items()]
             lines.append("")
+    return lines
+
+
+def _tail(summary: dict, plots: Sequence[str], pages: dict[str, str]) -> list[str]:
+    lines = []
     for plot in plots:
         lines += [f"![{plot}]({plot})", ""]
     if pages:
         lines.append("Trial pages (meshcat, open in a browser): " + ", ".join(
             f"[{s} points]({p})" for s, p in pages.items()))
         lines.append("")
-    return "\n".join(lines)
+    return lines
 
 
 # ---------------------------------------------------------------------- plots
@@ -243,7 +261,8 @@ def plot_step_times(records: dict[str, TrialRecord], path: Path) -> str:
 
 
 def write_report(out_dir: str | os.PathLike, results: Sequence[TrialResult],
-                 examples: dict[str, TrialRecord], meta: dict, pages: dict[str, str] | None = None) -> dict:
+                 examples: dict[str, TrialRecord], meta: dict, pages: dict[str, str] | None = None,
+                 ablation: Sequence[TrialResult] | None = None) -> dict:
     """Write ``report.json``, ``report.md`` and the plots into ``out_dir`` (created if needed).
 
     Parameters
@@ -256,6 +275,8 @@ def write_report(out_dir: str | os.PathLike, results: Sequence[TrialResult],
         Run description (configuration, timing) written at the head of both reports.
     pages:
         Per feature set, the file name of that trial's meshcat page in ``out_dir``.
+    ablation:
+        The same trials with perfect tracking, summarised in their own table.
 
     Returns
     -------
@@ -272,10 +293,14 @@ def write_report(out_dir: str | os.PathLike, results: Sequence[TrialResult],
         plots.append(plot_errors_over_time(with_logs, out / "errors_over_time.png"))
         plots.append(plot_step_times(with_logs, out / "step_times.png"))
     plots.append(plot_success(summary, out / "success_rate.png"))
+    ablation_summary = summarize(ablation) if ablation else None
     report = {"meta": meta, "feature_sets": summary, "plots": plots, "pages": pages or {},
               "trials": [r.to_dict() for r in results]}
+    if ablation_summary:
+        report["ablation_truth_vision"] = {"feature_sets": ablation_summary,
+                                           "trials": [r.to_dict() for r in ablation]}
     with atomic_open(out / "report.json") as handle:
         json.dump(report, handle, indent=1, default=float)
     with atomic_open(out / "report.md") as handle:
-        handle.write(markdown(summary, meta, plots, pages or {}))
+        handle.write(markdown(summary, meta, plots, pages or {}, ablation_summary))
     return report

@@ -11,7 +11,8 @@ One trial (seed ``k``):
    each feature set (``"2"``, ``"3"``, ...), the desired features ``s*(t)``, ``ṡ*(t)``;
 4. the arm, started at the inverse kinematics of the first desired pose, servoes on them in the
    closed-loop simulation (:mod:`servo.simulation`) with camera noise, frame drops and latency;
-5. at the closing time of the demonstration the grasp is judged: **success** when the object lies
+5. at the closing time of the demonstration the grasp is judged (and the servo errors are reported
+   over the approach, up to that time): **success** when the object lies
    between the fingers (the half aperture exceeds the object's half width plus its offset along the
    closing axis), the TCP is within ``clearance_m`` of the grasp point across the closing axis (along
    the approach and sideways), the closing axis is within ``max_axis_deg`` of the object's grasp axis,
@@ -337,7 +338,7 @@ def run_trial_record(seed: int, config: TrialConfig) -> list[TrialRecord]:
         measures = judge_grasp(log, obj, scene.table, G, demo.closing_time_s, config)
         reason = measures.pop("reason")
         result = TrialResult(success=reason is None, failed=False, reason=reason, **measures, **common,
-                             **log_figures(log), servo_s=time.perf_counter() - start)
+                             **log_figures(log, demo.closing_time_s), servo_s=time.perf_counter() - start)
         records.append(TrialRecord(result, demo, tuple(track), desired, log, scene))
     return records
 
@@ -367,13 +368,19 @@ def servo_desired(desired: DesiredTrajectory, arm: Arm, scene: Scene, feature_se
     return simulate(_controller(arm, scene, feature_set, config), traj, q0, sim_config)
 
 
-def log_figures(log: SimulationLog) -> dict:
-    """The error, violation and timing figures of one servo log (the report's per-trial figures)."""
+def log_figures(log: SimulationLog, until_s: float | None = None) -> dict:
+    """The error, violation and timing figures of one servo log (the report's per-trial figures).
+
+    Errors are over the steps up to ``until_s`` (all steps when None): in a grasp trial, up to the
+    closing, since once the pinch closes the thumb-index geometry no longer describes a grasp pose.
+    Violations and step times are over every step.
+    """
+    mask = np.ones(len(log.time_s), dtype=bool) if until_s is None else log.time_s <= until_s
     return dict(
-        feature_error_px_rms=log.feature_error_rms_px(),
-        orientation_error_deg_rms=float(np.sqrt(np.nanmean(log.orientation_error_deg ** 2))),
-        orientation_error_deg_max=float(np.nanmax(log.orientation_error_deg)),
-        position_error_mm_rms=1000 * float(np.sqrt(np.nanmean(log.position_error_m ** 2))),
+        feature_error_px_rms=log.feature_error_rms_px(mask),
+        orientation_error_deg_rms=float(np.sqrt(np.nanmean(log.orientation_error_deg[mask] ** 2))),
+        orientation_error_deg_max=float(np.nanmax(log.orientation_error_deg[mask])),
+        position_error_mm_rms=1000 * float(np.sqrt(np.nanmean(log.position_error_m[mask] ** 2))),
         joint_limit_violations=int(log.joint_limit_violations), fov_violations=int(log.fov_violations),
         step_time_us_median=1e6 * float(np.median(log.step_time_s)))
 
