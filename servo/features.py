@@ -134,8 +134,8 @@ class GripperPointFeatures:
         self._frame = arm.tcp_frame_id
         self._T_cw = np.ascontiguousarray(self.camera.transform_world_to_camera)
         self._K = np.ascontiguousarray(self.camera.camera_matrix)
-        K = self._K
-        self._c_xy = np.array([K[0, 2], K[1, 2]])
+        self._K_inv = np.linalg.inv(self._K)
+        self._KT_cw = self._K @ self._T_cw[:3]                          # (3, 4): world -> (u w, v w, w)
         pts = self.point_set.points_tcp_m
         n, nq = self.point_set.count, self._model.nq
         self.n_points, self.nq = n, nq
@@ -145,16 +145,20 @@ class GripperPointFeatures:
         for i, p in enumerate(pts):
             C[i, :, 3:] = -np.array([[0.0, -p[2], p[1]], [p[2], 0.0, -p[0]], [-p[1], p[0], 0.0]])
         self._C = C.reshape(3 * n, 6)
-        self._R6 = np.zeros((6, 6))
-        self._D = np.zeros((n, 2, 3))
-        self._D[:, 0, 0], self._D[:, 0, 1], self._D[:, 1, 1] = K[0, 0], K[0, 1], K[1, 1]
+        self._inv_scale = 1.0 / self.depth_scale
+        # E_i = [[1, 0, -u_i], [0, 1, -v_i]]; only the last column changes.
+        self._E = np.zeros((n, 2, 3))
+        self._E[:, 0, 0] = self._E[:, 1, 1] = 1.0
+        self._E_uv = self._E[:, :, 2]                                    # writable (n, 2) view
         #: Features (2n,) in pixels, stacked (u_0, v_0, u_1, v_1, ...).
         self.s_px = np.zeros(2 * n)
         self._s2 = self.s_px.reshape(n, 2)
+        self._s2_T = self._s2.T                                          # (2, n) view of s_px
         #: Image Jacobian (2n, nq), pixels per radian, rows stacked like s_px.
         self.jacobian_px = np.zeros((2 * n, nq))
         self._Jv = self.jacobian_px.reshape(n, 2, nq)
-        self._p_c_T = np.zeros((3, n))
+        self._uvw = np.zeros((3, n))
+        self._uvw[2] = 1.0
         #: TCP pose (4, 4) at the last update (a new array at each update).
         self.transform_tcp_to_world = np.eye(4)
         self._tcp = self._data.oMf[self._frame]              # live reference, refreshed by Pinocchio
@@ -162,17 +166,18 @@ class GripperPointFeatures:
     @property
     def points_camera_m(self) -> np.ndarray:
         """The points in the camera frame at the last update, (n, 3)."""
-        return self._p_c_T.T.copy()
+        return (self._K_inv @ self._uvw).T
 
     @property
     def depth_m(self) -> np.ndarray:
         """True depths ``Z_i`` (n,) at the last update (before ``depth_scale``)."""
-        return self._p_c_T[2].copy()
+        return self._uvw[2].copy()
 
     @property
     def xy(self) -> np.ndarray:
         """Normalised coordinates (n, 2) at the last update."""
-        return (self._p_c_T[:2] / self._p_c_T[2]).T
+        p_c = self._K_inv @ self._uvw
+        return (p_c[:2] / p_c[2]).T
 
     @property
     def size(self) -> int:
@@ -183,10 +188,17 @@ class GripperPointFeatures:
         """Forward kinematics, TCP frame Jacobian, projection and image Jacobian at ``q`` (nq,).
 
         Implementation (few NumPy calls, for the control loop): with ``J_l = diag(R^T, R^T) J`` the
-        TCP Jacobian in TCP axes and ``C_i = [I, -[p_i]_×]`` (constant), the velocity of point ``i``
-        in camera axes is ``ṗ_c,i = R_ct C_i J_l`` (equal to ``R_cw (J_v - [r_i]_× J_ω) q̇``), and
-        ``ds_i/dq = D_i ṗ_c,i`` with ``D_i = -K_px L(x_i, y_i, Z_i)[:, :3]
-        = (1/Z_i) [[fx, skew, cx - u_i], [0, fy, cy - v_i]]``.
+        TCP Jacobian in TCP axes (``J`` Pinocchio's ``LOCAL_WORLD_ALIGNED`` one, whose computation
+        also gives the TCP pose; ``R`` the TCP orientation) and ``C_i = [I, -[p_i]_×]`` (constant),
+        the velocity of point ``i`` in camera axes is ``ṗ_c,i = R_ct C_i J_l q̇`` (equal to
+        ``R_cw (J_v - [r_i]_× J_ω) q̇``).
+        With ``w_i = (K p_c,i)_3 = Z_i`` and ``(u_i, v_i) = (K p_c,i)_{1,2} / Z_i``, the rate of the
+        homogeneous pixel ``K p_c,i`` is ``W_i q̇`` with ``W_i = K R_ct C_i J_l`` (3 x nq), and
+
+        ``ds_i/dq = (1 / Z_i) [[1, 0, -u_i], [0, 1, -v_i]] W_i``
+
+        (``= K_px · L(x_i, y_i, Z_i) · [-ṗ_c,i; 0]``, the interaction-matrix form of the module
+        docstring); ``depth_scale`` multiplies the ``Z_i`` of the Jacobian only.
 
         Raises
         ------
@@ -196,25 +208,20 @@ class GripperPointFeatures:
         J = pin.computeFrameJacobian(self._model, self._data, q, self._frame, pin.LOCAL_WORLD_ALIGNED)
         T = self._tcp.homogeneous                            # a fresh (4, 4) array
         self.transform_tcp_to_world = T
-        T_ct = self._T_cw @ T
-        R_ct = T_ct[:3, :3]
-        p_c = T_ct[:3] @ self._points_tcp_h                  # (3, n), camera frame
-        uvw = self._K @ p_c
+        M = self._KT_cw @ T                                  # (3, 4) = K [R_ct | t_ct]
+        uvw = M @ self._points_tcp_h                         # (3, n): (u Z, v Z, Z) per point
         z = uvw[2]
         if min(z.tolist()) <= 1e-6:
             raise FeatureVisibilityError(
                 f"gripper feature points {np.flatnonzero(z <= 1e-6).tolist()} are behind the robot camera; "
                 "the camera does not see the gripper: check camera_pose or move the arm into view")
-        uv = uvw[:2] / z
-        self._s2[:] = uv.T
-        self._p_c_T = p_c
-        # Point velocity Jacobians in camera axes, (n, 3, nq).
-        R6 = self._R6
-        R6[:3, :3] = R6[3:, 3:] = T[:3, :3].T
-        V = R_ct @ (self._C @ (R6 @ J)).reshape(self.n_points, 3, self.nq)
-        D = self._D
-        D[:, :, 2] = self._c_xy - uv.T
-        self._Jv[:] = (D / (self.depth_scale * z)[:, None, None]) @ V
+        self._uvw = uvw
+        np.divide(uvw[:2], z, out=self._s2_T)                # s_px = (u_0, v_0, u_1, ...)
+        np.negative(self._s2, out=self._E_uv)
+        J_l = (T[:3, :3].T @ J.reshape(2, 3, self.nq)).reshape(6, self.nq)    # TCP axes
+        W = M[:, :3] @ (self._C @ J_l).reshape(self.n_points, 3, self.nq)    # (n, 3, nq)
+        Jv = np.matmul(self._E, W, out=self._Jv)
+        Jv *= (self._inv_scale / z)[:, None, None]
 
     def project(self, transform_tcp_to_world: np.ndarray) -> np.ndarray:
         """Features ``s`` (2n,) of the point set at a given TCP pose (see :func:`project_gripper_points`)."""
