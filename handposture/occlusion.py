@@ -168,17 +168,15 @@ class OcclusionModel:
         M = joints_camera_m[:, 3]
         out = self_occluded(M, joints_camera_m[:, 2], self.tip_r, self.cyl_r)
         others = [k for k in range(5) if k != finger]
-        # Other tips' cones.
-        for k in others:
-            out |= sphere_in_cone(M, self.tip_r, points_camera_m[k, 3], self.tip_r)
-        # Phalanges of the other fingers, and the own finger's first two.
-        for k in others:
-            for j in range(3):
-                out |= sphere_in_dihedron(M, self.tip_r, points_camera_m[k, j], points_camera_m[k, j + 1],
-                                          self.cyl_r)
-        for j in range(2):
-            out |= sphere_in_dihedron(M, self.tip_r, joints_camera_m[:, j], joints_camera_m[:, j + 1],
-                                      self.cyl_r)
+        Mb = M[:, None, :]
+        # Other tips' cones, all at once: (K, 4).
+        out |= np.any(sphere_in_cone(Mb, self.tip_r, points_camera_m[others, 3], self.tip_r), axis=1)
+        # Phalanges of the other fingers (K, 12), and the own finger's first two (K, 2).
+        a = points_camera_m[others, :3].reshape(-1, 3)
+        b = points_camera_m[others, 1:].reshape(-1, 3)
+        out |= np.any(sphere_in_dihedron(Mb, self.tip_r, a, b, self.cyl_r), axis=1)
+        out |= np.any(sphere_in_dihedron(Mb, self.tip_r, joints_camera_m[:, :2], joints_camera_m[:, 1:3],
+                                         self.cyl_r), axis=1)
         out |= behind_plate(M, self.tip_r, plate_m)
         return out
 

@@ -20,7 +20,7 @@ from .camera import PinholeCamera
 from .cues import CuePrediction, CueSet, CueTracker, cue_colors
 from .errors import TrackingError
 from .fingers import FingerSolver
-from .kinematics import hand_points_camera
+from .kinematics import finger_points_hand, hand_points_camera
 from .model import FINGER_NAMES, HandModel
 from .occlusion import OcclusionModel
 from .palm_pose import ReachSamples, choose_solution, palm_pose_solutions, tip_consistency
@@ -227,7 +227,7 @@ class HandTracker:
                     continue
                 res = self.occlusion.infer(k, q[k], R, t, fingers_cam)
                 q[k] = res.q_rad
-                fingers_cam, _ = hand_points_camera(self.model, R, t, q)
+                fingers_cam[k] = finger_points_hand(self.model.fingers[k], q[k]) @ R.T + t
                 occluded.append(FINGER_NAMES[k])
                 if not res.hidden:
                     warnings.append(f"{FINGER_NAMES[k]} tip not seen but not hidden by the hand model")
