@@ -14,16 +14,109 @@ all three angles of that point (nearest the prediction among its solutions). Whe
 of reach, the line of sight is sampled around it and the reachable point whose angles are nearest
 the prediction is kept; if none is reachable, the one nearest the reachable set (smallest IK
 distance). A reachable result lies on the line of sight, so it reprojects onto the cue.
+
+Per frame the thumb is one point: its closed-form IK (the quartic in ``u = cos q2`` of
+:mod:`handposture.ik`, then ``q1``, ``q0``, then two Newton steps on the tip with the analytic
+Jacobian) runs on plain floats (:func:`thumb_ik_point`); the vectorised
+:func:`handposture.ik.thumb_ik` serves the search along the line of sight when that point is out of
+reach.
 """
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
 
-from .ik import thumb_ik
-from .model import HandModel
+from .ik import REACH_TOL_M, thumb_ik
+from .model import FingerModel, HandModel
+
+
+def _thumb_tip(d, q0: float, q1: float, q2: float):
+    """Thumb tip in the hand frame and its Jacobian columns, plain floats (``q3 = q2``)."""
+    d0, d1, d2, d3 = d
+    c2, s2, c22, s22 = math.cos(q2), math.sin(q2), math.cos(2 * q2), math.sin(2 * q2)
+    A = d1 + d2 * c2 + d3 * c22
+    B = d2 * s2 + d3 * s22
+    dA = -d2 * s2 - 2 * d3 * s22
+    dB = d2 * c2 + 2 * d3 * c22
+    c1, s1, c0, s0 = math.cos(q1), math.sin(q1), math.cos(q0), math.sin(q0)
+    x, y, z = d0 + A * c1, A * s1, -B
+    tip = (c0 * x + s0 * z, y, -s0 * x + c0 * z)
+    j0 = (-s0 * x + c0 * z, 0.0, -c0 * x - s0 * z)
+    x1, y1 = -A * s1, A * c1
+    j1 = (c0 * x1, y1, -s0 * x1)
+    x2, y2, z2 = dA * c1, dA * s1, -dB
+    j2 = (c0 * x2 + s0 * z2, y2, -s0 * x2 + c0 * z2)
+    return tip, j0, j1, j2
+
+
+def _solve3(j0, j1, j2, r):
+    """Solve ``[j0 j1 j2] x = r`` (columns) by Cramer's rule; None when singular."""
+    def det(a, b, c):
+        return (a[0] * (b[1] * c[2] - b[2] * c[1]) - b[0] * (a[1] * c[2] - a[2] * c[1])
+                + c[0] * (a[1] * b[2] - a[2] * b[1]))
+    D = det(j0, j1, j2)
+    if abs(D) < 1e-18:
+        return None
+    return det(r, j1, j2) / D, det(j0, r, j2) / D, det(j0, j1, r) / D
+
+
+def thumb_ik_point(finger: FingerModel, tip_hand_m, q_hint_rad) -> np.ndarray | None:
+    """Closed-form thumb IK of one tip (3,), within the limits and nearest the hint; None if none.
+
+    Same solutions as :func:`handposture.ik.thumb_ik` for a reachable tip (the quartic's real
+    roots, each polished on the tip position); None sends the caller to that function for the
+    nearest reachable posture.
+    """
+    if finger.coupling != 1.0:
+        return None
+    d = tuple(float(v) for v in finger.lengths_m)
+    d0, d1, d2, d3 = d
+    px, py, pz = (float(v) for v in tip_hand_m)
+    P2 = px * px + py * py + pz * pz
+    a2, a1, a0 = 2 * d3, d2, d1 - d3
+    r2, r1, r0 = 4 * d1 * d3, 2 * (d1 * d2 + d2 * d3), d1**2 + d2**2 + d3**2 - 2 * d1 * d3
+    w2, w1, w0 = -r2 / (2 * d0), -r1 / (2 * d0), (P2 - d0**2 - r0) / (2 * d0)
+    coeffs = [a2 * a2 - w2 * w2, 2 * a2 * a1 - 2 * w2 * w1, a1 * a1 + 2 * a2 * a0 - (w1 * w1 + 2 * w2 * w0),
+              2 * a1 * a0 - 2 * w1 * w0, a0 * a0 - w0 * w0 - py * py]
+    lo = [float(v) for v in finger.lower_rad]
+    hi = [float(v) for v in finger.upper_rad]
+    hint = [float(v) for v in q_hint_rad]
+    best, best_d = None, math.inf
+    for root in np.roots(coeffs):
+        if abs(root.imag) > 1e-5 * max(1.0, abs(root.real)) or abs(root.real) > 1.0 + 1e-5:
+            continue
+        a = math.acos(max(-1.0, min(1.0, float(root.real))))
+        for q2 in (a, -a):
+            A = d1 + d2 * math.cos(q2) + d3 * math.cos(2 * q2)
+            B = d2 * math.sin(q2) + d3 * math.sin(2 * q2)
+            W = (P2 - d0 * d0 - A * A - B * B) / (2 * d0)
+            sg = 1.0 if A >= 0 else -1.0
+            q1 = math.atan2(sg * py, sg * W)
+            q0 = math.atan2(-pz, px) - math.atan2(B, d0 + A * math.cos(q1))
+            q0 = (q0 + math.pi) % (2 * math.pi) - math.pi
+            q = [q0, q1, q2]
+            for _ in range(3):
+                tip, j0, j1, j2 = _thumb_tip(d, *q)
+                r = (px - tip[0], py - tip[1], pz - tip[2])
+                if r[0] * r[0] + r[1] * r[1] + r[2] * r[2] < 1e-24:
+                    break
+                step = _solve3(j0, j1, j2, r)
+                if step is None:
+                    break
+                q = [q[0] + step[0], q[1] + step[1], q[2] + step[2]]
+            if any(q[k] < lo[k] - 1e-6 or q[k] > hi[k] + 1e-6 for k in range(3)):
+                continue
+            q = [min(max(q[k], lo[k]), hi[k]) for k in range(3)]
+            tip = _thumb_tip(d, *q)[0]
+            if (tip[0] - px) ** 2 + (tip[1] - py) ** 2 + (tip[2] - pz) ** 2 > REACH_TOL_M**2:
+                continue
+            dist = sum((q[k] - hint[k]) ** 2 for k in range(3))
+            if dist < best_d:
+                best, best_d = q, dist
+    return None if best is None else np.array(best)
 
 
 @dataclass(frozen=True)
@@ -66,9 +159,9 @@ class ThumbSolver:
         nd = float(n @ d)
         lam = float(n @ (O - o)) / nd if abs(nd) > 1e-9 else np.nan
         if np.isfinite(lam) and lam > 0:
-            res = thumb_ik(self.finger, o + lam * d, q_hint_rad=pred)
-            if bool(res.reachable):
-                return ThumbFit(res.q_rad, True, 0.0, lam)
+            q = thumb_ik_point(self.finger, o + lam * d, pred)
+            if q is not None:
+                return ThumbFit(q, True, 0.0, lam)
         else:
             # The line of sight runs along the plane: search around the wrist's depth instead.
             lam = float(d @ (-o))
