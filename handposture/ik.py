@@ -233,7 +233,9 @@ def planar_finger_ik(finger: FingerModel, tip_in_plane_m: np.ndarray, q0_rad: np
     distance = np.hypot(local[..., 0] - p[..., 0], local[..., 1] - p[..., 1])
     excess = np.stack([_excess(q0, q0_lo, q0_hi), _excess(q1_exact, q1_lo, q1_hi),
                        np.zeros_like(q2)], axis=-1)
-    reachable = found & (distance <= REACH_TOL_M) & (excess[..., 1] == 0)
+    # Reachable: the configuration clipped into the limits hits the target. (Near the straight-finger
+    # singularity q2 = 0 the exact q1 may round a hair past a bound while the clipped one still hits.)
+    reachable = found & (distance <= REACH_TOL_M)
     return IKResult(q, reachable, np.where(reachable, 0.0, distance), excess)
 
 
@@ -262,7 +264,7 @@ def finger_ik(finger: FingerModel, tip_hand_m: np.ndarray,
     q = result.q_rad
     tip = finger_points_hand(finger, q)[..., 3, :]
     distance = np.linalg.norm(tip - p, axis=-1)
-    reachable = result.reachable & (result.limit_excess_rad[..., 0] == 0)
+    reachable = result.reachable & (distance <= REACH_TOL_M)
     return IKResult(q, reachable, np.where(reachable, 0.0, distance), result.limit_excess_rad)
 
 

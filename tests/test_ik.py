@@ -2,7 +2,7 @@
 
 import numpy as np
 import pytest
-from hypothesis import given, settings
+from hypothesis import example, given, settings
 from hypothesis import strategies as st
 from hypothesis.extra.numpy import arrays
 
@@ -29,6 +29,7 @@ def _angle_tol(q):
 @pytest.mark.parametrize("name", FINGER_NAMES)
 @settings(max_examples=300, deadline=None)
 @given(u=unit3)
+@example(u=np.array([0.0, 0.0, 5.96046448e-08]))  # straight finger at its q1 bound: rounding past it
 def test_ik_of_fk_gives_back_the_angles(name, u):
     finger = MODEL.finger(name)
     q = _within(finger, u)
