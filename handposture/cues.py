@@ -34,6 +34,7 @@ orientation) and by the side-length ratios of the scalene triangle.
 from __future__ import annotations
 
 import itertools
+import math
 from dataclasses import dataclass, field
 
 import cv2
@@ -262,52 +263,56 @@ class CueDetector:
         n, labels, stats, centroids = cv2.connectedComponentsWithStats(mask, connectivity=8)
         if n <= 1:
             return []
+        ox, oy = float(offset[0]), float(offset[1])
         if white and hsv is not None:
             pieces = self._white_pieces(hsv, labels, stats, centroids, radius)
-            if not pieces:
-                return []
-            areas = np.array([p[1] for p in pieces], float)
-            w = np.array([p[2] for p in pieces], float)
-            h = np.array([p[3] for p in pieces], float)
-            uv = np.array([p[0] for p in pieces], float) + np.array(offset, float)
-            boxes = [p[4] for p in pieces]
         else:
-            areas = stats[1:, cv2.CC_STAT_AREA].astype(float)
-            w = stats[1:, cv2.CC_STAT_WIDTH].astype(float)
-            h = stats[1:, cv2.CC_STAT_HEIGHT].astype(float)
-            uv = centroids[1:] + np.array(offset, float)
-            boxes = None
-        min_area = 3.0 if not (np.isfinite(radius) and radius > 0) else max(3.0, 0.06 * np.pi * radius**2)
-        keep = np.nonzero(areas >= min_area)[0]
-        if keep.size == 0:
+            st, ce = stats.tolist(), centroids.tolist()
+            pieces = [(ce[j], float(st[j][4]), st[j][2], st[j][3], None) for j in range(1, n)]
+        if not pieces:
             return []
-        areas, w, h, uv = areas[keep], w[keep], h[keep], uv[keep]
-        fill = areas / (np.pi * (np.maximum(w, h) / 2.0) ** 2)
-        s_fill = np.clip(fill / 0.75, 0.0, 1.0) ** 2
-        if np.isfinite(radius) and radius > 0:
-            ratio = np.log(areas / (np.pi * radius * radius))
-            # Partly hidden blobs are smaller: penalise small ones less than big ones.
-            s_area = np.exp(-0.5 * (np.where(ratio < 0, ratio / 1.6, ratio / 0.6)) ** 2)
-        else:
-            # No expected size: a cue is at least a few pixels across and not a big region.
-            s_area = np.where((areas < 12) | (areas > 0.02 * self.width * self.height), 0.0, 1.0)
-        s_near = np.zeros_like(areas)
+        # A handful of blobs per window: scored on plain floats (see the module docstring).
+        sized = math.isfinite(radius) and radius > 0
+        min_area = max(3.0, 0.06 * math.pi * radius * radius) if sized else 3.0
+        preds = None
         if predicted is not None and np.all(np.isfinite(predicted)):
-            pr = np.asarray(predicted, float).reshape(-1, 2)
-            dist = np.min(np.linalg.norm(uv[:, None, :] - pr[None], axis=-1), axis=1)
-            s_dist = np.exp(-0.5 * (dist / max(window, 1.0)) ** 2)
-            if np.isfinite(radius) and radius > 0:
-                s_near = np.exp(-0.5 * (dist / max(2.0 * radius, 3.0)) ** 2)
-        else:
-            s_dist = np.ones_like(areas)
-        score = s_fill * s_area * (0.5 + 0.5 * s_dist)
-        if white and hsv is not None:
-            # A dot on the hand's silhouette has background, not glove, around part of it: a blob
-            # of the expected size right where the posture predicts a dot needs no dark ring.
-            ring = np.array([self._ring_darkness(hsv, boxes[k]) for k in keep])
-            score = score * (ring + (1.0 - ring) * s_near)
-        order = np.argsort(-score)[:max_blobs]
-        return [_Blob(uv[i], float(areas[i]), float(score[i])) for i in order if score[i] >= MIN_SCORE]
+            preds = np.asarray(predicted, float).reshape(-1, 2).tolist()
+        win = max(window, 1.0)
+        near_scale = max(2.0 * radius, 3.0) if sized else 0.0
+        big = 0.02 * self.width * self.height
+        out = []
+        for c, area, w, h, box in pieces:
+            if area < min_area:
+                continue
+            u, v = float(c[0]) + ox, float(c[1]) + oy
+            fill = area / (math.pi * (max(w, h) / 2.0) ** 2)
+            s_fill = min(max(fill / 0.75, 0.0), 1.0) ** 2
+            if sized:
+                ratio = math.log(area / (math.pi * radius * radius))
+                # Partly hidden blobs are smaller: penalise small ones less than big ones.
+                z = ratio / 1.6 if ratio < 0 else ratio / 0.6
+                s_area = math.exp(-0.5 * z * z)
+            else:
+                # No expected size: a cue is at least a few pixels across and not a big region.
+                s_area = 0.0 if (area < 12 or area > big) else 1.0
+            s_near = 0.0
+            if preds is not None:
+                dist = min(math.hypot(u - pu, v - pv) for pu, pv in preds)
+                s_dist = math.exp(-0.5 * (dist / win) ** 2)
+                if sized:
+                    s_near = math.exp(-0.5 * (dist / near_scale) ** 2)
+            else:
+                s_dist = 1.0
+            score = s_fill * s_area * (0.5 + 0.5 * s_dist)
+            if white and hsv is not None and score >= MIN_SCORE:
+                # A dot on the hand's silhouette has background, not glove, around part of it: a
+                # blob of the expected size right where the posture predicts a dot needs no ring.
+                ring = self._ring_darkness(hsv, box)
+                score = score * (ring + (1.0 - ring) * s_near)
+            if score >= MIN_SCORE:
+                out.append((score, u, v, area))
+        out.sort(key=lambda b: -b[0])
+        return [_Blob(np.array([u, v]), area, score) for score, u, v, area in out[:max_blobs]]
 
     def _white_pieces(self, hsv: np.ndarray, labels: np.ndarray, stats: np.ndarray,
                       centroids: np.ndarray, radius: float) -> list[tuple]:
@@ -422,19 +427,26 @@ class CueDetector:
             x1, y1 = min(hsv.shape[1], cu + half + 1), min(hsv.shape[0], cv + half + 1)
             patch = hsv[y0:y1, x0:x1]
             val = patch[..., 2]
-            ring = np.concatenate([val[0], val[-1], val[:, 0], val[:, -1]])
-            floor = float(np.percentile(ring, 30))
+            ring = np.sort(np.concatenate([val[0], val[-1], val[:, 0], val[:, -1]]))
+            # 30th percentile (linear interpolation, as numpy.percentile) without its overhead.
+            pos = 0.3 * (ring.size - 1)
+            k = int(pos)
+            r0 = float(ring[k])
+            floor = r0 + (pos - k) * (float(ring[min(k + 1, ring.size - 1)]) - r0)
             peak = float(val.max())
             if peak - floor < 40:
                 return None
             thr = floor + 0.25 * (peak - floor)
-            keep = (val >= thr) & (patch[..., 1] <= self.colors.white_max_saturation + 30)
+            # val >= thr and S <= S_max + 30, in one inRange (integer V: val >= ceil(thr)).
+            mask = cv2.inRange(patch, (0, 0, math.ceil(thr)),
+                               (255, self.colors.white_max_saturation + 30, 255))
             if others_local is not None and len(others_local):
                 gy, gx = np.mgrid[y0:y1, x0:x1]
                 own = (gx - blob_uv_local[0]) ** 2 + (gy - blob_uv_local[1]) ** 2
+                keep = mask > 0
                 for ox, oy in others_local:
                     keep &= own <= (gx - ox) ** 2 + (gy - oy) ** 2
-            mask = keep.astype(np.uint8)
+                mask = keep.astype(np.uint8)
             n, labels, stats, centroids = cv2.connectedComponentsWithStats(mask, connectivity=8)
             if n <= 1:
                 return None
