@@ -669,7 +669,11 @@ class CueTracker:
         than ``gate`` from a prediction is not assigned to it.
         """
         dots = [i for i in range(len(predicted)) if have[i]]
-        options = list(range(len(blobs))) + [None] * len(dots)
+        g2 = gate * gate
+        usable = [j for j, b in enumerate(blobs)
+                  if any((b.uv[0] - predicted[i][0]) ** 2 + (b.uv[1] - predicted[i][1]) ** 2 <= g2
+                         for i in dots)]
+        options = usable + [None] * len(dots)
         best, best_cost = (), np.inf
         for perm in set(itertools.permutations(options, len(dots))):
             cost = 0.0

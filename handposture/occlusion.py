@@ -106,21 +106,22 @@ def behind_plate(centre_m: np.ndarray, radius_m: float, corners_m: np.ndarray) -
     """
     c = np.asarray(centre_m, float)
     P = np.asarray(corners_m, float)
-    n = np.cross(P[1] - P[0], P[2] - P[0])
+    e1, e2 = P[1] - P[0], P[2] - P[0]
+    n = np.array([e1[1] * e2[2] - e1[2] * e2[1], e1[2] * e2[0] - e1[0] * e2[2],
+                  e1[0] * e2[1] - e1[1] * e2[0]])
     n = n / np.linalg.norm(n)
     denom = c @ n
+    offset = float(P[0] @ n)
     with np.errstate(divide="ignore", invalid="ignore"):
-        s = (P[0] @ n) / denom  # ray point s * c on the plane
+        s = offset / denom  # ray point s * c on the plane
     X = s[..., None] * c
-    inside = np.ones(c.shape[:-1], bool)
-    k = len(P)
-    sign = None
-    for i in range(k):
-        e = P[(i + 1) % k] - P[i]
-        side = np.cross(e, X - P[i]) @ n
-        sign = np.sign(side) if sign is None else sign
-        inside &= side * sign >= 0
-    dist_plane = np.abs(c @ n - P[0] @ n)
+    # Side of edge i: (e_i x (X - P_i)) . n = (X - P_i) . (n x e_i), all edges in one product.
+    E = np.roll(P, -1, axis=0) - P
+    m = np.cross(n, E)  # (k, 3)
+    side = X @ m.T - np.sum(P * m, axis=1)  # (..., k)
+    sign = np.sign(side[..., :1])
+    inside = np.all(side * sign >= 0, axis=-1)
+    dist_plane = np.abs(denom - offset)
     return np.isfinite(s) & (s > 0) & (s < 1) & inside & (dist_plane > radius_m)
 
 

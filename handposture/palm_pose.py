@@ -217,15 +217,16 @@ def refine_pose(markers_hand_m: np.ndarray, xy_normalized: np.ndarray, rotation:
             return np.array(R), np.array(t), math.inf
         R = _rotate(step[0], step[1], step[2], R)
         t = [t[0] + step[3], t[1] + step[4], t[2] + step[5]]
-    R = np.array(R)
-    t = np.array(t)
-    p = np.asarray(markers_hand_m, float) @ R.T + t
-    if np.any(p[:, 2] <= 0):
-        return R, t, math.inf
-    proj = p[:, :2] / p[:, 2:3]
-    res = math.sqrt(float(np.mean(np.sum((proj - np.asarray(xy_normalized)) ** 2, axis=1))))
-    U, _, Vt = np.linalg.svd(R)
-    return U @ Vt, t, res
+    sq = 0.0
+    for (X, Y, Z), (mx, my) in zip(M, m, strict=True):
+        z = R[2][0] * X + R[2][1] * Y + R[2][2] * Z + t[2]
+        if z <= 0:
+            return np.array(R), np.array(t), math.inf
+        x = (R[0][0] * X + R[0][1] * Y + R[0][2] * Z + t[0]) / z
+        y = (R[1][0] * X + R[1][1] * Y + R[1][2] * Z + t[1]) / z
+        sq += (x - mx) ** 2 + (y - my) ** 2
+    U, _, Vt = np.linalg.svd(np.array(R))
+    return U @ Vt, np.array(t), math.sqrt(sq / len(M))
 
 
 def _rotate(wx: float, wy: float, wz: float, R: list[list[float]]) -> list[list[float]]:

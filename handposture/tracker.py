@@ -13,6 +13,7 @@ so the hand is picked up again when it comes back.
 from __future__ import annotations
 
 import itertools
+import math
 
 import numpy as np
 
@@ -90,7 +91,7 @@ class HandTracker:
         r = np.concatenate([np.full(3, self.model.marker_radius_m), np.full(5, self.model.tip_radius_m)])
         return pred, CuePrediction(uv, self.camera.fx * r / pts[:, 2])
 
-    def _pose_score(self, pose: WristPose, cues: CueSet) -> float:
+    def _pose_score(self, pose: WristPose, cues: CueSet, full: bool = True) -> float:
         """How badly the seen tips fit a wrist pose (lower is better).
 
         ``10 sum_k min(u_k, 1) + c + 100 [back of the hand turned away]``, where ``u_k`` is how far
@@ -98,9 +99,15 @@ class HandTracker:
         reaching its tip's line of sight, and ``c`` the distance of the lines of sight to the
         fingers' reach (:func:`tip_consistency`). Each finger's term is capped and, with three or
         more fingers seen, the worst one is dropped, so that one wrong tip cue (a highlight taken
-        for another colour) cannot outvote the others.
+        for another colour) cannot outvote the others. The tip terms stay below 100, so a pose
+        turned away never beats one facing the camera: with ``full`` False it is not scored
+        further (``inf``).
         """
         R, t = pose.rotation, pose.translation_m
+        # The back of the hand (markers' side, -Y) must face the camera.
+        facing = float((R @ np.array([0.0, -1.0, 0.0])) @ (-t)) > 0
+        if not facing and not full:
+            return math.inf
         seen = cues.tip_seen
         rays = self.camera.lines_of_sight(np.nan_to_num(cues.tip_uv_px[1:]))
         origin, dirs = -(R.T @ t), rays @ R
@@ -110,8 +117,6 @@ class HandTracker:
             unreach = unreach[:-1]
         score = 10.0 * float(unreach.sum()) + tip_consistency(self.samples, self.camera, pose,
                                                                cues.tip_uv_px, seen)
-        # The back of the hand (markers' side, -Y) must face the camera.
-        facing = float((R @ np.array([0.0, -1.0, 0.0])) @ (-t)) > 0
         return score + (0.0 if facing else 100.0)
 
     def _hypotheses(self, cues: CueSet) -> list[tuple[float, WristPose, np.ndarray]]:
@@ -128,7 +133,10 @@ class HandTracker:
             except TrackingError:
                 continue
             for sol in sols:
-                out.append((self._pose_score(sol.pose, cues), sol.pose, order))
+                out.append((self._pose_score(sol.pose, cues, full=False), sol.pose, order))
+        if out and all(not math.isfinite(h[0]) for h in out):
+            # Every pose turned away: rank them by the tips after all.
+            out = [(self._pose_score(p, cues), p, o) for _, p, o in out]
         out.sort(key=lambda h: h[0])
         return out
 
