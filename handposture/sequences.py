@@ -207,7 +207,9 @@ def pinch_angles(model: HandModel, rng: np.random.Generator | None = None,
     reg = 0.002 * (np.sum(((gt - mid_t) / (hi[0] - lo[0] + 1e-9)) ** 2, axis=1)[:, None]
                    + np.sum(((gi - mid_i) / (hi[1] - lo[1] + 1e-9)) ** 2, axis=1)[None, :])
     cost = np.abs(dist - gap) + reg
-    best = np.argsort(cost, axis=None)[:8]
+    flat = cost.ravel()
+    best = np.argpartition(flat, 8)[:8]
+    best = best[np.argsort(flat[best])]  # the 8 cheapest, in order (as a full argsort would give)
     pick = best[rng.integers(len(best))]
     x = np.concatenate([gt[pick // len(gi)], gi[pick % len(gi)]])
 
