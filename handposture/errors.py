@@ -12,8 +12,15 @@ class HandPostureError(Exception):
     """Root of every error raised by :mod:`handposture`."""
 
 
-class ModelFileError(HandPostureError):
-    """A hand model file is missing, does not parse, or has a bad key.
+def keyed_message(message: str, key: str | None = None, path: str | None = None) -> str:
+    """``"PATH: key 'KEY': MESSAGE"``, leaving out the parts that are None (for file errors)."""
+    where = f"{path}: " if path else ""
+    what = f"key '{key}': " if key else ""
+    return f"{where}{what}{message}"
+
+
+class KeyedFileError(HandPostureError):
+    """A file the user gave is missing, does not parse, or has a bad key.
 
     Parameters
     ----------
@@ -22,26 +29,21 @@ class ModelFileError(HandPostureError):
     key:
         Dotted name of the offending key (for instance ``fingers.index.lengths``), if any.
     path:
-        The file the model came from, if any.
+        The file, if any.
     """
 
     def __init__(self, message: str, key: str | None = None, path: str | None = None):
         self.key = key
         self.path = path
-        where = f"{path}: " if path else ""
-        what = f"key '{key}': " if key else ""
-        super().__init__(f"{where}{what}{message}")
+        super().__init__(keyed_message(message, key, path))
 
 
-class CalibrationError(HandPostureError):
+class ModelFileError(KeyedFileError):
+    """A hand model file is missing, does not parse, or has a bad key."""
+
+
+class CalibrationError(KeyedFileError):
     """A camera calibration file is missing, does not parse, or has a bad key or shape."""
-
-    def __init__(self, message: str, key: str | None = None, path: str | None = None):
-        self.key = key
-        self.path = path
-        where = f"{path}: " if path else ""
-        what = f"key '{key}': " if key else ""
-        super().__init__(f"{where}{what}{message}")
 
 
 class KinematicsError(HandPostureError):

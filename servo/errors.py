@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from handposture.errors import keyed_message
+
 
 class ServoError(Exception):
     """Root of every error raised by :mod:`servo`."""
@@ -33,9 +35,7 @@ class SetupFileError(ServoError):
     def __init__(self, message: str, key: str | None = None, path: str | None = None):
         self.key = key
         self.path = path
-        where = f"{path}: " if path else ""
-        what = f"key '{key}': " if key else ""
-        super().__init__(f"{where}{what}{message}")
+        super().__init__(keyed_message(message, key, path))
 
 
 class DesiredTrajectoryError(ServoError):
