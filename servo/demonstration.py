@@ -51,6 +51,16 @@ class DemonstrationPlan:
     tilt_deg: float = 8.0
     fps: float = 30.0
 
+    def __post_init__(self):
+        for name in ("reach_s", "close_s", "fps"):
+            if not getattr(self, name) > 0:
+                raise DesiredTrajectoryError(f"demonstration plan: {name} must be positive, "
+                                             f"got {getattr(self, name)}")
+        for name in ("pause_s", "hold_s", "lift_m", "side_m", "turn_deg", "tilt_deg"):
+            if not getattr(self, name) >= 0:
+                raise DesiredTrajectoryError(f"demonstration plan: {name} must be zero or positive, "
+                                             f"got {getattr(self, name)}")
+
     @property
     def duration_s(self) -> float:
         return self.reach_s + self.pause_s + self.close_s + self.hold_s
