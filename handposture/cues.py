@@ -260,12 +260,19 @@ class CueDetector:
     def _blobs(self, mask: np.ndarray, offset: tuple[int, int], predicted: np.ndarray | None,
                radius: float, window: float, hsv: np.ndarray | None = None,
                white: bool = False, max_blobs: int = 1) -> list[_Blob]:
-        n, labels, stats, centroids = cv2.connectedComponentsWithStats(mask, connectivity=8)
+        # Label only the box around the mask's pixels (most of a window is empty).
+        bx, by, bw, bh = cv2.boundingRect(mask)
+        if bw == 0 or bh == 0:
+            return []
+        n, labels, stats, centroids = cv2.connectedComponentsWithStats(mask[by:by + bh, bx:bx + bw],
+                                                                       connectivity=8)
         if n <= 1:
             return []
-        ox, oy = float(offset[0]), float(offset[1])
+        ox, oy = float(offset[0] + bx), float(offset[1] + by)
         if white and hsv is not None:
-            pieces = self._white_pieces(hsv, labels, stats, centroids, radius)
+            pieces = self._white_pieces(hsv[by:by + bh, bx:bx + bw], labels, stats, centroids, radius)
+            # Ring boxes back in the window's coordinates (the ring may reach past the mask's box).
+            pieces = [(c, a, w, h, (b[0] + bx, b[1] + by, b[2], b[3])) for c, a, w, h, b in pieces]
         else:
             st, ce = stats.tolist(), centroids.tolist()
             pieces = [(ce[j], float(st[j][4]), st[j][2], st[j][3], None) for j in range(1, n)]
