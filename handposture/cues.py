@@ -473,11 +473,31 @@ class CueDetector:
         return None
 
     # -------------------------------------------------------------- searching
+    def window_hsv(self, image_bgr: np.ndarray, rect: tuple[int, int, int, int],
+                   shared: tuple | None = None) -> np.ndarray:
+        """HSV of the window ``rect = (u0, v0, u1, v1)``: a view of ``shared`` when it holds it.
+
+        ``shared`` is ``(hsv, (u0, v0, u1, v1))``, the HSV of a region converted once per frame for
+        several windows (:meth:`CueTracker.update`), so no pixel is converted twice.
+        """
+        u0, v0, u1, v1 = rect
+        if shared is not None:
+            hsv, (su0, sv0, su1, sv1) = shared
+            if su0 <= u0 and sv0 <= v0 and u1 <= su1 and v1 <= sv1:
+                return hsv[v0 - sv0:v1 - sv0, u0 - su0:u1 - su0]
+        return cv2.cvtColor(image_bgr[v0:v1, u0:u1], cv2.COLOR_BGR2HSV)
+
+    def tip_rect(self, predicted: np.ndarray | None, half: float | None) -> tuple[int, int, int, int]:
+        """Search window of a tip: around ``predicted``, or the whole frame."""
+        if half is None or predicted is None or not np.all(np.isfinite(predicted)):
+            return 0, 0, self.width, self.height
+        return self._window(predicted, half)
+
     def find_tip(self, image_bgr: np.ndarray, k: int, predicted: np.ndarray | None, radius: float,
-                 half: float | None) -> _Blob | None:
+                 half: float | None, shared: tuple | None = None) -> _Blob | None:
         """Best blob of tip ``k`` in a window of half-size ``half`` around ``predicted``.
 
-        ``half`` or ``predicted`` None: the whole frame.
+        ``half`` or ``predicted`` None: the whole frame. ``shared``: see :meth:`window_hsv`.
         """
         if half is None or predicted is None or not np.all(np.isfinite(predicted)):
             u0, v0, u1, v1 = 0, 0, self.width, self.height
@@ -486,13 +506,13 @@ class CueDetector:
             u0, v0, u1, v1 = self._window(predicted, half)
             if u1 - u0 < 3 or v1 - v0 < 3:
                 return None
-        hsv = cv2.cvtColor(image_bgr[v0:v1, u0:u1], cv2.COLOR_BGR2HSV)
+        hsv = self.window_hsv(image_bgr, (u0, v0, u1, v1), shared)
         blobs = self._blobs(self._tip_mask(hsv, k), (u0, v0), predicted, radius, half)
         return blobs[0] if blobs else None
 
     def find_whites(self, image_bgr: np.ndarray, predicted: np.ndarray | None, radius: float,
                     half: float | None, max_blobs: int = 3, hsv: np.ndarray | None = None,
-                    origin: tuple[int, int] = (0, 0)) -> list[_Blob]:
+                    origin: tuple[int, int] = (0, 0), shared: tuple | None = None) -> list[_Blob]:
         """Palm-dot blobs near ``predicted`` (or in the whole frame), refined to sub-pixel centres.
 
         ``predicted`` is one position (2,) or several (n, 2); the window then spans them all, grown
@@ -508,7 +528,7 @@ class CueDetector:
                 u0, v0, u1, v1 = a[0], a[1], b[2], b[3]
                 if u1 - u0 < 3 or v1 - v0 < 3:
                     return []
-            hsv = cv2.cvtColor(image_bgr[v0:v1, u0:u1], cv2.COLOR_BGR2HSV)
+            hsv = self.window_hsv(image_bgr, (u0, v0, u1, v1), shared)
             origin = (u0, v0)
         blobs = self._blobs(self._white_mask(hsv), origin, predicted, radius,
                             half if half is not None else float(self.width), hsv=hsv, white=True,
@@ -604,6 +624,7 @@ class CueTracker:
         conf = np.zeros(8)
         rad = np.full(8, np.nan)
         full_frame = False
+        shared = None  # HSV of a region converted once for several windows
         # ---------------- palm dots
         palm_pred = pred[:3]
         have_pred = np.all(np.isfinite(palm_pred), axis=1)
@@ -635,7 +656,8 @@ class CueTracker:
             if n_found < 2 or not np.all(self.lost[:3] < 8):
                 # Palm lost: search the whole frame, label by geometry (and previous positions).
                 full_frame = True
-                blobs = d.find_whites(image_bgr, None, r_palm, None, max_blobs=6)
+                shared = (cv2.cvtColor(image_bgr, cv2.COLOR_BGR2HSV), (0, 0, d.width, d.height))
+                blobs = d.find_whites(image_bgr, None, r_palm, None, max_blobs=6, shared=shared)
                 uv[:3], conf[:3], rad[:3] = np.nan, 0.0, np.nan
                 if len(blobs) >= 3:
                     triple = self._best_triple(blobs)
@@ -647,15 +669,28 @@ class CueTracker:
                         uv[i], conf[i] = labelled[i], triple[j].score
                         rad[i] = np.sqrt(triple[j].area / np.pi)
         # ---------------- tips
+        searches = {}
         for k in range(5):
             i = 3 + k
             if np.all(np.isfinite(pred[i])):
-                half = self._half(i)
-                blob = d.find_tip(image_bgr, k, pred[i], radius[i], half)
+                searches[k] = (pred[i], self._half(i))
             elif full_frame or self.lost[i] >= 1000:
-                blob = d.find_tip(image_bgr, k, None, radius[i], None)
-            else:
-                blob = None
+                searches[k] = (None, None)
+        if shared is None and len(searches) > 1:
+            # One conversion for all tip windows when their union is no bigger than their sum.
+            rects = [d.tip_rect(p, h) for p, h in searches.values()]
+            union = (min(r[0] for r in rects), min(r[1] for r in rects),
+                     max(r[2] for r in rects), max(r[3] for r in rects))
+            area = (union[2] - union[0]) * (union[3] - union[1])
+            if area <= sum((r[2] - r[0]) * (r[3] - r[1]) for r in rects):
+                u0, v0, u1, v1 = union
+                shared = (cv2.cvtColor(image_bgr[v0:v1, u0:u1], cv2.COLOR_BGR2HSV), union)
+        for k in range(5):
+            i = 3 + k
+            blob = None
+            if k in searches:
+                p, h = searches[k]
+                blob = d.find_tip(image_bgr, k, p, radius[i], h, shared=shared)
             if blob is not None:
                 uv[i], conf[i], rad[i] = blob.uv, blob.score, np.sqrt(blob.area / np.pi)
         # ---------------- state
