@@ -28,6 +28,7 @@ fails too the command is zero velocity (``stopped``). The status is returned wit
 
 from __future__ import annotations
 
+import inspect
 import time
 
 import numpy as np
@@ -39,6 +40,14 @@ from .features import GripperPointFeatures
 from .limits import ConfigurationLimit, FieldOfViewLimit, Limit, VelocityLimit
 from .qp_backends import INF, make_backend, to_problem
 from .tasks import DampingTask, FeatureTask, PostureTask
+
+
+def _accepts_out(method) -> bool:
+    """Whether a task's or limit's method takes an ``out`` argument (buffers to write into)."""
+    try:
+        return "out" in inspect.signature(method).parameters
+    except (TypeError, ValueError):
+        return False
 
 
 class QPController:
@@ -101,6 +110,12 @@ class QPController:
         for task in self.tasks:
             H, _ = task.compute_qp_objective(self.state)
             (self._scalar_tasks if np.ndim(H) == 0 else self._matrix_tasks).append(task)
+        # Pieces that can be written straight into the QP buffers (an ``out`` argument) are.
+        self._first_task_out = (bool(self._matrix_tasks)
+                                and _accepts_out(self._matrix_tasks[0].compute_qp_objective))
+        self._row_out = [(self.lower[sl], self.upper[sl]) if _accepts_out(lim.compute_bounds) else None
+                         for lim, sl in zip(self._rows, self._slices, strict=True)]
+        self._single_row_limit = len(self._rows) == 1
 
     @classmethod
     def default(cls, features: GripperPointFeatures, dt_s: float, gain: float = 10.0,
@@ -141,9 +156,12 @@ class QPController:
         st = self.state
         P, c = self.P, self.c
         if self._matrix_tasks:
-            H, g = self._matrix_tasks[0].compute_qp_objective(st)
-            P[:] = H
-            c[:] = g
+            if self._first_task_out:
+                self._matrix_tasks[0].compute_qp_objective(st, out=(P, c))
+            else:
+                H, g = self._matrix_tasks[0].compute_qp_objective(st)
+                P[:] = H
+                c[:] = g
             for task in self._matrix_tasks[1:]:
                 H, g = task.compute_qp_objective(st)
                 P += H
@@ -161,12 +179,14 @@ class QPController:
         lb, ub = self.lb, self.ub
         if self._box:
             _, lo, hi = self._box[0].compute_bounds(st)
-            lb[:] = lo
-            ub[:] = hi
+            if len(self._box) == 1:
+                lb[:] = lo
+                ub[:] = hi
             for lim in self._box[1:]:
-                _, lo, hi = lim.compute_bounds(st)
-                np.maximum(lb, lo, out=lb)
-                np.minimum(ub, hi, out=ub)
+                _, lo_k, hi_k = lim.compute_bounds(st)
+                np.maximum(lo, lo_k, out=lb)
+                np.minimum(hi, hi_k, out=ub)
+                lo, hi = lb, ub
             if (lb > ub).any():
                 bad = lb > ub
                 mid = 0.5 * (lb[bad] + ub[bad])
@@ -175,11 +195,17 @@ class QPController:
         else:
             lb[:] = -INF
             ub[:] = INF
-        for lim, sl in zip(self._rows, self._slices, strict=True):
-            A, lo, hi = lim.compute_bounds(st)
-            self.A[sl] = A
-            self.lower[sl] = lo
-            self.upper[sl] = hi
+        for lim, sl, out in zip(self._rows, self._slices, self._row_out, strict=True):
+            if out is None:
+                A, lo, hi = lim.compute_bounds(st)
+                self.lower[sl] = lo
+                self.upper[sl] = hi
+            else:
+                A, _, _ = lim.compute_bounds(st, out=out)
+            if self._single_row_limit:
+                self.A = A                    # the limit's matrix itself (no copy; read-only use)
+            else:
+                self.A[sl] = A
 
     def problem(self) -> qpsolvers.Problem:
         """The QP of the current state as a :class:`qpsolvers.Problem` (call :meth:`build` first)."""
@@ -189,18 +215,20 @@ class QPController:
     def solve(self) -> tuple[np.ndarray, SolveStatus, float]:
         """Solve the built QP with the fallbacks of the module docstring: ``(q̇, status, solve seconds)``."""
         t0 = time.perf_counter()
-        n = self._zero.size
         x = self.backend.solve(self.P, self.c, self.A, self.l, self.u)
         if x is not None:
             # The box rows (joint velocity and position limits) hold only to the solver's tolerance
             # (OSQP: ~1e-6 rad past a joint limit); clipping onto the box makes them exact.
-            return np.clip(x, self.l[:n], self.u[:n]), SolveStatus.SOLVED, time.perf_counter() - t0
+            np.maximum(x, self.lb, out=x)                   # x is the back end's fresh array
+            np.minimum(x, self.ub, out=x)
+            return x, SolveStatus.SOLVED, time.perf_counter() - t0
         if self._soft.any():
             lower, upper = self.l.copy(), self.u.copy()
             lower[self._soft] = -INF
             upper[self._soft] = INF
             x = self.backend.solve(self.P, self.c, self.A, lower, upper)
             if x is not None:
+                n = self._zero.size
                 return np.clip(x, lower[:n], upper[:n]), SolveStatus.RELAXED_FOV, time.perf_counter() - t0
         return self._zero.copy(), SolveStatus.STOPPED, time.perf_counter() - t0
 

@@ -135,7 +135,8 @@ class GripperPointFeatures:
         self._T_cw = np.ascontiguousarray(self.camera.transform_world_to_camera)
         self._K = np.ascontiguousarray(self.camera.camera_matrix)
         self._K_inv = np.linalg.inv(self._K)
-        self._KT_cw = self._K @ self._T_cw[:3]                          # (3, 4): world -> (u w, v w, w)
+        # (3, 4) world -> (u Z, v Z, -Z): K [R_cw | t_cw] with its last row negated (see update).
+        self._KT_cw = np.diag([1.0, 1.0, -1.0]) @ self._K @ self._T_cw[:3]
         pts = self.point_set.points_tcp_m
         n, nq = self.point_set.count, self._model.nq
         self.n_points, self.nq = n, nq
@@ -146,19 +147,19 @@ class GripperPointFeatures:
             C[i, :, 3:] = -np.array([[0.0, -p[2], p[1]], [p[2], 0.0, -p[0]], [-p[1], p[0], 0.0]])
         self._C = C.reshape(3 * n, 6)
         self._inv_scale = 1.0 / self.depth_scale
-        # E_i = [[1, 0, -u_i], [0, 1, -v_i]]; only the last column changes.
+        # E_i = [[1, 0, u_i], [0, 1, v_i]]: its last column is the feature vector itself.
         self._E = np.zeros((n, 2, 3))
         self._E[:, 0, 0] = self._E[:, 1, 1] = 1.0
-        self._E_uv = self._E[:, :, 2]                                    # writable (n, 2) view
-        #: Features (2n,) in pixels, stacked (u_0, v_0, u_1, v_1, ...).
-        self.s_px = np.zeros(2 * n)
+        #: Features (2n,) in pixels, stacked (u_0, v_0, u_1, v_1, ...) (a strided view of a buffer).
+        self.s_px = self._E[:, :, 2].reshape(2 * n)
         self._s2 = self.s_px.reshape(n, 2)
         self._s2_T = self._s2.T                                          # (2, n) view of s_px
         #: Image Jacobian (2n, nq), pixels per radian, rows stacked like s_px.
         self.jacobian_px = np.zeros((2 * n, nq))
         self._Jv = self.jacobian_px.reshape(n, 2, nq)
-        self._uvw = np.zeros((3, n))
-        self._uvw[2] = 1.0
+        self._inv_z = np.ones(n)
+        self._inv_z_3 = self._inv_z.reshape(n, 1, 1)
+        self._neg_z = -np.ones(n)
         #: TCP pose (4, 4) at the last update (a new array at each update).
         self.transform_tcp_to_world = np.eye(4)
         self._tcp = self._data.oMf[self._frame]              # live reference, refreshed by Pinocchio
@@ -166,18 +167,20 @@ class GripperPointFeatures:
     @property
     def points_camera_m(self) -> np.ndarray:
         """The points in the camera frame at the last update, (n, 3)."""
-        return (self._K_inv @ self._uvw).T
+        depth = -self._neg_z
+        uvw = np.vstack([self._s2_T * depth, depth])
+        return (self._K_inv @ uvw).T
 
     @property
     def depth_m(self) -> np.ndarray:
         """True depths ``Z_i`` (n,) at the last update (before ``depth_scale``)."""
-        return self._uvw[2].copy()
+        return -self._neg_z
 
     @property
     def xy(self) -> np.ndarray:
         """Normalised coordinates (n, 2) at the last update."""
-        p_c = self._K_inv @ self._uvw
-        return (p_c[:2] / p_c[2]).T
+        p_c = self.points_camera_m
+        return p_c[:, :2] / p_c[:, 2:]
 
     @property
     def size(self) -> int:
@@ -187,15 +190,15 @@ class GripperPointFeatures:
     def update(self, q: np.ndarray) -> None:
         """Forward kinematics, TCP frame Jacobian, projection and image Jacobian at ``q`` (nq,).
 
-        Implementation (few NumPy calls, for the control loop): with ``J_l = diag(R^T, R^T) J`` the
-        TCP Jacobian in TCP axes (``J`` Pinocchio's ``LOCAL_WORLD_ALIGNED`` one, whose computation
-        also gives the TCP pose; ``R`` the TCP orientation) and ``C_i = [I, -[p_i]_×]`` (constant),
-        the velocity of point ``i`` in camera axes is ``ṗ_c,i = R_ct C_i J_l q̇`` (equal to
-        ``R_cw (J_v - [r_i]_× J_ω) q̇``).
-        With ``w_i = (K p_c,i)_3 = Z_i`` and ``(u_i, v_i) = (K p_c,i)_{1,2} / Z_i``, the rate of the
-        homogeneous pixel ``K p_c,i`` is ``W_i q̇`` with ``W_i = K R_ct C_i J_l`` (3 x nq), and
+        Implementation (few NumPy calls, for the control loop): Pinocchio's joint Jacobians, then
+        the TCP Jacobian in TCP axes ``J_l = diag(R^T, R^T) J`` (``LOCAL``; ``J`` the
+        ``LOCAL_WORLD_ALIGNED`` one of the module docstring, ``R`` the TCP orientation; the same
+        call places the TCP frame). With ``C_i = [I, -[p_i]_×]`` (constant) the velocity of point
+        ``i`` in camera axes is ``ṗ_c,i = R_ct C_i J_l q̇`` (equal to ``R_cw (J_v - [r_i]_× J_ω) q̇``).
+        With ``(U_i, V_i, Z_i) = K p_c,i`` and ``(u_i, v_i) = (U_i, V_i) / Z_i``, the rate of
+        ``(U_i, V_i, -Z_i)`` is ``W_i q̇`` with ``W_i = diag(1, 1, -1) K R_ct C_i J_l`` (3 x nq), and
 
-        ``ds_i/dq = (1 / Z_i) [[1, 0, -u_i], [0, 1, -v_i]] W_i``
+        ``ds_i/dq = (1 / Z_i) [[1, 0, u_i], [0, 1, v_i]] W_i``
 
         (``= K_px · L(x_i, y_i, Z_i) · [-ṗ_c,i; 0]``, the interaction-matrix form of the module
         docstring); ``depth_scale`` multiplies the ``Z_i`` of the Jacobian only.
@@ -205,23 +208,27 @@ class GripperPointFeatures:
         FeatureVisibilityError
             If a point is behind the camera (the Jacobian would be meaningless).
         """
-        J = pin.computeFrameJacobian(self._model, self._data, q, self._frame, pin.LOCAL_WORLD_ALIGNED)
+        model, data = self._model, self._data
+        pin.computeJointJacobians(model, data, q)
+        J_l = pin.getFrameJacobian(model, data, self._frame, pin.LOCAL)      # also sets data.oMf
         T = self._tcp.homogeneous                            # a fresh (4, 4) array
         self.transform_tcp_to_world = T
-        M = self._KT_cw @ T                                  # (3, 4) = K [R_ct | t_ct]
-        uvw = M @ self._points_tcp_h                         # (3, n): (u Z, v Z, Z) per point
-        z = uvw[2]
-        if min(z.tolist()) <= 1e-6:
+        M = np.dot(self._KT_cw, T)                           # (3, 4) = diag(1, 1, -1) K [R_ct | t_ct]
+        uvw = np.dot(M, self._points_tcp_h)                  # (3, n): (U, V, -Z) per point
+        neg_z = uvw[2]
+        if max(neg_z.tolist()) >= -1e-6:
+            bad = np.flatnonzero(neg_z >= -1e-6).tolist()
             raise FeatureVisibilityError(
-                f"gripper feature points {np.flatnonzero(z <= 1e-6).tolist()} are behind the robot camera; "
+                f"gripper feature points {bad} are behind the robot camera; "
                 "the camera does not see the gripper: check camera_pose or move the arm into view")
-        self._uvw = uvw
-        np.divide(uvw[:2], z, out=self._s2_T)                # s_px = (u_0, v_0, u_1, ...)
-        np.negative(self._s2, out=self._E_uv)
-        J_l = (T[:3, :3].T @ J.reshape(2, 3, self.nq)).reshape(6, self.nq)    # TCP axes
-        W = M[:, :3] @ (self._C @ J_l).reshape(self.n_points, 3, self.nq)    # (n, 3, nq)
+        inv_z = np.divide(-1.0, neg_z, out=self._inv_z)
+        np.multiply(uvw[:2], inv_z, out=self._s2_T)          # s_px, also the last column of E
+        self._neg_z = neg_z
+        W = np.matmul(M[:, :3], np.dot(self._C, J_l).reshape(self.n_points, 3, self.nq))   # (n, 3, nq)
         Jv = np.matmul(self._E, W, out=self._Jv)
-        Jv *= (self._inv_scale / z)[:, None, None]
+        if self._inv_scale != 1.0:
+            inv_z *= self._inv_scale
+        np.multiply(Jv, self._inv_z_3, out=Jv)
 
     def project(self, transform_tcp_to_world: np.ndarray) -> np.ndarray:
         """Features ``s`` (2n,) of the point set at a given TCP pose (see :func:`project_gripper_points`)."""

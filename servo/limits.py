@@ -37,7 +37,10 @@ class Limit:
         """Number of two-sided rows of ``A``."""
         return nq
 
-    def compute_bounds(self, state: ControlState):  # pragma: no cover - interface
+    def compute_bounds(self, state: ControlState, out=None):  # pragma: no cover - interface
+        """``(A, lower, upper)`` (``A`` ``None`` for a box limit); with ``out = (lower, upper)`` the
+        bounds are written into those arrays. The arrays returned may be buffers of the limit that
+        the next call overwrites: copy them to keep them."""
         raise NotImplementedError
 
     def compute_qp_inequalities(self, state: ControlState) -> tuple[np.ndarray, np.ndarray]:
@@ -67,8 +70,12 @@ class VelocityLimit(Limit):
         self.upper = v
         self.lower = -v
 
-    def compute_bounds(self, state: ControlState):
-        return None, self.lower, self.upper
+    def compute_bounds(self, state: ControlState, out=None):
+        if out is None:
+            return None, self.lower, self.upper
+        out[0][:] = self.lower
+        out[1][:] = self.upper
+        return None, out[0], out[1]
 
 
 class ConfigurationLimit(Limit):
@@ -84,12 +91,15 @@ class ConfigurationLimit(Limit):
         self.gain = _fraction(gain, "configuration limit")
         self._k = None
 
-    def compute_bounds(self, state: ControlState):
+    def compute_bounds(self, state: ControlState, out=None):
         k = self.gain / state.dt_s
         if k != self._k:
             self._k, self._k_lower, self._k_upper = k, k * self.lower_rad, k * self.upper_rad
-        kq = k * state.q
-        return None, self._k_lower - kq, self._k_upper - kq
+            self._kq, self._out = np.empty_like(self.lower_rad), (np.empty_like(self.lower_rad),
+                                                                   np.empty_like(self.lower_rad))
+        lower, upper = self._out if out is None else out
+        kq = np.multiply(state.q, k, out=self._kq)
+        return None, np.subtract(self._k_lower, kq, out=lower), np.subtract(self._k_upper, kq, out=upper)
 
 
 class FieldOfViewLimit(Limit):
@@ -125,12 +135,17 @@ class FieldOfViewLimit(Limit):
     def rows(self, nq: int) -> int:
         return self._n_rows
 
-    def compute_bounds(self, state: ControlState):
+    def compute_bounds(self, state: ControlState, out=None):
+        """``(J_s, k s_lo - k s, k s_hi - k s)``, ``k = γ / dt``; ``J_s``: the features' buffer."""
         k = self.gain / state.dt_s
         if k != self._k:
             self._k, self._k_lo, self._k_hi = k, k * self.s_lo, k * self.s_hi
-        ks = k * state.features.s_px
-        return state.features.jacobian_px, self._k_lo - ks, self._k_hi - ks
+            self._ks = np.empty_like(self.s_lo)
+            self._out = (np.empty_like(self.s_lo), np.empty_like(self.s_lo))
+        lower, upper = self._out if out is None else out
+        ks = np.multiply(state.features.s_px, k, out=self._ks)
+        return (state.features.jacobian_px, np.subtract(self._k_lo, ks, out=lower),
+                np.subtract(self._k_hi, ks, out=upper))
 
     def violations(self, s_px: np.ndarray) -> int:
         """Number of features (u or v entries) beyond the margin, for a feature vector (2n,)."""

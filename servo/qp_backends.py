@@ -60,7 +60,10 @@ class OsqpBackend:
 
     name = "osqp"
     DEFAULTS = {"eps_abs": 1e-5, "eps_rel": 1e-5, "polishing": False, "warm_starting": True,
-                "verbose": False, "max_iter": 4000, "check_termination": 5, "scaling": 1}
+                "verbose": False, "max_iter": 4000, "check_termination": 5, "scaling": 1,
+                # A fixed rho-adaptation interval: OSQP's default (0) adapts on wall-clock time, so a
+                # loaded machine would give other iterates, and trials would not be reproducible.
+                "adaptive_rho_interval": 25}
 
     def __init__(self, **options):
         import osqp
@@ -81,6 +84,8 @@ class OsqpBackend:
         rows, cols = np.triu_indices(n)
         order = np.lexsort((rows, cols))                    # column-major, rows ascending
         self._p_rows, self._p_cols = rows[order], cols[order]
+        self._p_flat = self._p_rows * n + self._p_cols      # flat (row-major) indices of P's upper triangle
+        self._px = np.empty(self._p_flat.size)
         Pu = sp.csc_matrix((P[self._p_rows, self._p_cols], (self._p_rows, self._p_cols)), shape=(n, n))
         # [I; A] with every entry of A stored, column-major: column j holds [1, A[:, j]].
         self._a_data = np.ones((n, 1 + m))                  # row j = CSC data of column j
@@ -105,7 +110,7 @@ class OsqpBackend:
             else:
                 if self._m:
                     self._a_data[:, 1:] = A.T
-                Px = P[self._p_rows, self._p_cols]
+                Px = P.take(self._p_flat, out=self._px)
                 Ax = self._a_data.ravel()
                 if self._ext is not None:
                     self._ext.update_data_vec(q=c, l=lower, u=upper)
@@ -115,7 +120,7 @@ class OsqpBackend:
             if self._ext is not None:
                 self._ext.solve()
                 info = self._ext.info
-                status, iterations = int(info.status_val), int(info.iter)
+                status, iterations = info.status_val, info.iter
                 x = self._ext.solution.x if status in self._ok else None    # a fresh array
             else:
                 result = self._solver.solve(raise_error=False)
@@ -147,7 +152,7 @@ class DaqpBackend:
 
         self._daqp = daqp
         self.options = options
-        self.last_status = ""
+        self._status: int | str = ""
         self.last_iterations = 0
         self._sense = None
 
@@ -157,13 +162,19 @@ class DaqpBackend:
         try:
             x, _, flag, info = self._daqp.solve(P, c, A, upper, lower, self._sense, **self.options)
         except (ValueError, RuntimeError, TypeError) as exc:
-            self.last_status = f"error: {exc}"
+            self._status = f"error: {exc}"
             return None
-        self.last_status = f"exitflag {flag}"
-        self.last_iterations = int(info.get("iterations", 0))
-        if flag < 1 or not np.all(np.isfinite(x)):
+        self._status = flag
+        self.last_iterations = info.get("iterations", 0)
+        if flag < 1 or not np.isfinite(x).all():
             return None
-        return np.asarray(x)
+        return x                                            # a fresh array of each call
+
+    @property
+    def last_status(self) -> str:
+        """DAQP's exit flag of the last solve, or the error message."""
+        s = self._status
+        return s if isinstance(s, str) else f"exitflag {s}"
 
 
 class QpsolversBackend:

@@ -45,6 +45,7 @@ class FeatureTask:
         self.gain = _positive(gain, "feature task gain")
         self.weight = _positive(weight, "feature task weight")
         self.feed_forward = bool(feed_forward)
+        self._H = self._c = self._r = None
 
     def compute_error(self, state: ControlState) -> np.ndarray:
         """``e = s - s*`` (2n,), pixels."""
@@ -61,11 +62,32 @@ class FeatureTask:
             b += state.s_star_dot_px_s
         return b
 
-    def compute_qp_objective(self, state: ControlState) -> tuple[np.ndarray, np.ndarray]:
-        """``(H, c) = (2 w JᵀJ, -2 w Jᵀ b)``."""
+    def compute_qp_objective(self, state: ControlState, out: tuple[np.ndarray, np.ndarray] | None = None
+                             ) -> tuple[np.ndarray, np.ndarray]:
+        """``(H, c) = (2 w JᵀJ, -2 w Jᵀ b)``.
+
+        Written into ``out = (H (nq, nq), c (nq,))`` when given, else into buffers of the task that the
+        next call overwrites (no allocation in the control loop). ``c`` is computed as
+        ``2 w Jᵀ r`` with ``r = -b = λ (s - s*) - ṡ*``.
+        """
         J = state.features.jacobian_px
-        Jt = (2.0 * self.weight) * J.T
-        return Jt @ J, -(Jt @ self.desired_rate(state))
+        if out is None:
+            if self._H is None or self._H.shape[0] != J.shape[1]:
+                self._H, self._c = np.empty((J.shape[1], J.shape[1])), np.empty(J.shape[1])
+            out = (self._H, self._c)
+        if self._r is None or self._r.size != J.shape[0]:
+            self._r = np.empty(J.shape[0])
+        H, c = out
+        r = np.subtract(state.s_px, state.s_star_px, out=self._r)
+        r *= self.gain
+        if self.feed_forward:
+            r -= state.s_star_dot_px_s
+        Jt = J.T
+        np.matmul(Jt, J, out=H)
+        H *= 2.0 * self.weight
+        np.matmul(Jt, r, out=c)
+        c *= 2.0 * self.weight
+        return H, c
 
 
 class PostureTask:
@@ -87,6 +109,7 @@ class PostureTask:
             raise ControllerConfigError("posture task q_ref must be a finite 1-D configuration")
         self.gain = _positive(gain, "posture task gain", allow_zero=True)
         self.weight = _positive(weight, "posture task weight")
+        self._g = np.zeros(self.q_ref.size)
 
     def compute_error(self, state: ControlState) -> np.ndarray:
         """``q - q_ref`` (nq,)."""
@@ -96,8 +119,11 @@ class PostureTask:
         return np.eye(state.q.size)
 
     def compute_qp_objective(self, state: ControlState) -> tuple[np.ndarray, float | np.ndarray]:
-        """``(H, c) = (2 w I, -2 w k (q_ref - q))``; ``H`` is returned as the scalar ``2 w`` times I."""
-        return 2.0 * self.weight, (2.0 * self.weight * self.gain) * (state.q - self.q_ref)
+        """``(H, c) = (2 w I, -2 w k (q_ref - q))``; ``H`` is returned as the scalar ``2 w`` times I,
+        ``c`` in a buffer of the task that the next call overwrites."""
+        g = np.subtract(state.q, self.q_ref, out=self._g)
+        g *= 2.0 * self.weight * self.gain
+        return 2.0 * self.weight, g
 
 
 class DampingTask:
