@@ -448,11 +448,14 @@ class CueDetector:
             mask = cv2.inRange(patch, (0, 0, math.ceil(thr)),
                                (255, self.colors.white_max_saturation + 30, 255))
             if others_local is not None and len(others_local):
-                gy, gx = np.mgrid[y0:y1, x0:x1]
-                own = (gx - blob_uv_local[0]) ** 2 + (gy - blob_uv_local[1]) ** 2
+                # Nearer this dot than dot o: a half-plane, 2 (o - c).g <= |o|^2 - |c|^2.
+                gx = np.arange(x0, x1, dtype=float)[None, :]
+                gy = np.arange(y0, y1, dtype=float)[:, None]
+                bu, bv = float(blob_uv_local[0]), float(blob_uv_local[1])
                 keep = mask > 0
                 for ox, oy in others_local:
-                    keep &= own <= (gx - ox) ** 2 + (gy - oy) ** 2
+                    lim = ox * ox + oy * oy - bu * bu - bv * bv
+                    keep &= (2.0 * (ox - bu)) * gx + (2.0 * (oy - bv)) * gy <= lim
                 mask = keep.astype(np.uint8)
             n, labels, stats, centroids = cv2.connectedComponentsWithStats(mask, connectivity=8)
             if n <= 1:
