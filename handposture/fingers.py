@@ -107,6 +107,10 @@ class FingerSolver:
                 self.monotonic = False
             # np.interp needs increasing abscissae: store reversed.
             self.tables.append((norm[::-1].copy(), q2[::-1].copy()))
+        self.r_min = np.array([t[0][0] for t in self.tables])[:, None]
+        self.r_max = np.array([t[0][-1] for t in self.tables])[:, None]
+        L = np.array([f.lengths_m for f in self.fingers])
+        self._d123 = (L[:, 1], L[:, 2], L[:, 3])
 
     # -------------------------------------------------------------- pieces
     def _q2_from_distance(self, r: np.ndarray, q2_hint: np.ndarray | None = None) -> np.ndarray:
@@ -136,8 +140,7 @@ class FingerSolver:
 
     def _chain(self, q2: np.ndarray):
         """``S(q2)`` and its derivative for each finger row; q2 shape (4, ...)."""
-        L = np.array([f.lengths_m for f in self.fingers])
-        d1, d2, d3 = (L[:, k].reshape((4,) + (1,) * (q2.ndim - 1)) for k in (1, 2, 3))
+        d1, d2, d3 = (d.reshape((4,) + (1,) * (q2.ndim - 1)) for d in self._d123)
         k = 1.0 + 2.0 / 3.0
         c2, s2, c3, s3 = np.cos(q2), np.sin(q2), np.cos(k * q2), np.sin(k * q2)
         return d1 + d2 * c2 + d3 * c3, d2 * s2 + d3 * s3, -d2 * s2 - k * d3 * s3, d2 * c2 + k * d3 * c3
@@ -164,9 +167,7 @@ class FingerSolver:
         q1 = np.arctan2(b, a) - np.arctan2(sy, sx)
         q1 = (q1 + np.pi) % (2 * np.pi) - np.pi
         lo, hi, span = self.lower[:, None, :], self.upper[:, None, :], self.span[:, None, :]
-        norms = self.tables
-        r_min = np.array([t[0][0] for t in norms])[:, None]
-        r_max = np.array([t[0][-1] for t in norms])[:, None]
+        r_min, r_max = self.r_min, self.r_max
         m1 = np.minimum(q1 - lo[..., 1], hi[..., 1] - q1) / span[..., 1]
         m2 = np.minimum(r - r_min, r_max - r) / (r_max - r_min) * 0.5
         margin = np.minimum(m1, m2)
@@ -244,7 +245,7 @@ class FingerSolver:
         q1 = (q1 + np.pi) % (2 * np.pi) - np.pi
         q_exact = np.stack([q0_best, q1, q2], axis=-1)
         inside = np.all((q_exact >= self.lower - 1e-9) & (q_exact <= self.upper + 1e-9), axis=1)
-        r_ok = (r <= self.tables_span()[1] + 1e-12) & (r >= self.tables_span()[0] - 1e-12)
+        r_ok = (r <= self.r_max[:, 0] + 1e-12) & (r >= self.r_min[:, 0] - 1e-12)
         reachable = seen & inside & r_ok & np.isfinite(lam_k) & (lam_k > 0)
         q_out = np.clip(q_exact, self.lower, self.upper)
         q_out = np.where(np.isfinite(q_out), q_out, self.lower)

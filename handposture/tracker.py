@@ -200,8 +200,10 @@ class HandTracker:
                     # Keep the other labellings and mirror solutions alive for a few frames after
                     # an acquisition, and whenever the tips stay out of reach: switch when one
                     # fits the seen tips clearly better than the tracked pose.
-                    hyps = self._hypotheses(cues)
-                    if hyps and hyps[0][0] < self._pose_score(wrist, cues) - SWITCH_MARGIN:
+                    # Scores are >= 0: a tracked pose scoring under the margin cannot be beaten.
+                    current = self._pose_score(wrist, cues)
+                    hyps = self._hypotheses(cues) if current > SWITCH_MARGIN else []
+                    if hyps and hyps[0][0] < current - SWITCH_MARGIN:
                         wrist = hyps[0][1]
                         cues = self._relabel(cues, hyps[0][2])
                         q_pred = None
