@@ -240,10 +240,11 @@ class CueDetector:
 
     # -------------------------------------------------------------- segmentation
     def _window(self, uv: np.ndarray, half: float) -> tuple[int, int, int, int]:
-        u0 = int(max(0, np.floor(uv[0] - half)))
-        v0 = int(max(0, np.floor(uv[1] - half)))
-        u1 = int(min(self.width, np.ceil(uv[0] + half) + 1))
-        v1 = int(min(self.height, np.ceil(uv[1] + half) + 1))
+        u, v = float(uv[0]), float(uv[1])
+        u0 = max(0, math.floor(u - half))
+        v0 = max(0, math.floor(v - half))
+        u1 = min(self.width, math.ceil(u + half) + 1)
+        v1 = min(self.height, math.ceil(v + half) + 1)
         return u0, v0, u1, v1
 
     def _tip_mask(self, hsv: np.ndarray, k: int) -> np.ndarray:

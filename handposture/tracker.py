@@ -21,7 +21,7 @@ from .camera import PinholeCamera
 from .cues import CuePrediction, CueSet, CueTracker, cue_colors
 from .errors import TrackingError
 from .fingers import FingerSolver
-from .kinematics import finger_points_hand, hand_points_camera
+from .kinematics import finger_points_hand
 from .model import FINGER_NAMES, HandModel
 from .occlusion import OcclusionModel
 from .palm_pose import ReachSamples, choose_solution, palm_pose_solutions, tip_consistency
@@ -41,6 +41,55 @@ REACQUIRE_FRAMES = 3
 
 #: Score (see :meth:`HandTracker._pose_score`) by which another hypothesis must beat the tracked one.
 SWITCH_MARGIN = 1.0
+
+
+class HandPointsFK:
+    """Forward kinematics of all five fingers and the markers in one set of array operations.
+
+    The same maths as :func:`handposture.kinematics.hand_points_camera` (see that module), written
+    once for the five fingers instead of once per finger, for the tracker's per-frame calls. In the
+    finger's plane, with ``psi = (0, q2, q2 + q3)``, ``a_k = sum_{j<=k} d_j cos psi_j`` and
+    ``b_k = sum_{j<=k} d_j sin psi_j``; a planar finger turns ``(a, b)`` by ``q1`` in its (x, y)
+    plane, the thumb turns ``a`` by ``q1`` about z and bends ``b`` along -z:
+
+    .. math::
+
+        x = d_0 + a \\cos q_1 - [\\text{planar}]\\, b \\sin q_1, \\quad
+        y = a \\sin q_1 + [\\text{planar}]\\, b \\cos q_1, \\quad
+        z = -[\\text{thumb}]\\, b,
+
+    then ``R_Y(q0)`` into the hand frame and ``R p + t`` into the camera frame.
+    """
+
+    def __init__(self, model: HandModel):
+        L = np.array([f.lengths_m for f in model.fingers], float)  # (5, 4)
+        self.d0 = L[:, 0:1]
+        self.d = L[:, 1:]  # (5, 3)
+        self.coupling = np.array([f.coupling for f in model.fingers], float)
+        self.thumb = np.array([f.is_thumb for f in model.fingers], float)[:, None]
+        self.planar = 1.0 - self.thumb
+        self.markers = np.asarray(model.markers_hand_m, float)
+
+    def hand(self, angles_rad: np.ndarray) -> np.ndarray:
+        """Finger points O, J1, J2, M in the hand frame, (5, 3) angles -> (5, 4, 3)."""
+        q = np.asarray(angles_rad, float)
+        q0, q1, q2 = q[:, 0:1], q[:, 1:2], q[:, 2]
+        psi = np.stack([np.zeros(5), q2, q2 * (1.0 + self.coupling)], axis=1)  # (5, 3)
+        a = np.cumsum(self.d * np.cos(psi), axis=1)
+        b = np.cumsum(self.d * np.sin(psi), axis=1)
+        c1, s1 = np.cos(q1), np.sin(q1)
+        x = np.concatenate([self.d0, self.d0 + a * c1 - self.planar * b * s1], axis=1)  # (5, 4)
+        y = np.concatenate([np.zeros((5, 1)), a * s1 + self.planar * b * c1], axis=1)
+        z = np.concatenate([np.zeros((5, 1)), -self.thumb * b], axis=1)
+        c0, s0 = np.cos(q0), np.sin(q0)
+        return np.stack([c0 * x + s0 * z, y, -s0 * x + c0 * z], axis=-1)
+
+    def __call__(self, rotation: np.ndarray, translation_m: np.ndarray, angles_rad: np.ndarray
+                 ) -> tuple[np.ndarray, np.ndarray]:
+        """``(fingers_camera_m (5, 4, 3), markers_camera_m (3, 3))`` for one wrist pose."""
+        R = np.asarray(rotation, float)
+        t = np.asarray(translation_m, float)
+        return self.hand(angles_rad) @ R.T + t, self.markers @ R.T + t
 
 
 class HandTracker:
@@ -66,6 +115,9 @@ class HandTracker:
         self.smoother = PostureSmoother()
         self.samples = ReachSamples(model)
         self.smoothing = bool(smoothing)
+        self.lower_rad, self.upper_rad = model.lower_rad, model.upper_rad
+        self.rest_rad = model.rest_rad
+        self.fk = HandPointsFK(model)
         self.reset()
 
     def reset(self) -> None:
@@ -81,9 +133,8 @@ class HandTracker:
         pred = self.smoother.predict(t_s) if self.previous is not None else None
         if pred is None:
             return None, None
-        fingers, markers = hand_points_camera(self.model, pred.wrist.rotation, pred.wrist.translation_m,
-                                              np.clip(pred.angles_rad, self.model.lower_rad,
-                                                      self.model.upper_rad))
+        fingers, markers = self.fk(pred.wrist.rotation, pred.wrist.translation_m,
+                                   np.clip(pred.angles_rad, self.lower_rad, self.upper_rad))
         pts = np.concatenate([markers, fingers[:, 3]])
         if np.any(pts[:, 2] <= 0.01):
             return pred, None
@@ -194,7 +245,7 @@ class HandTracker:
                 sols = palm_pose_solutions(self.camera, self.model.markers_hand_m, cues.palm_uv_px,
                                            previous=pred.wrist)
                 wrist = sols[choose_solution(sols, previous_rotation=pred.wrist.rotation)].pose
-                q_pred = np.clip(pred.angles_rad, self.model.lower_rad, self.model.upper_rad)
+                q_pred = np.clip(pred.angles_rad, self.lower_rad, self.upper_rad)
                 self.since_acquired += 1
                 if self.since_acquired < CONFIRM_FRAMES or self.unreachable_frames >= REACQUIRE_FRAMES:
                     # Keep the other labellings and mirror solutions alive for a few frames after
@@ -214,7 +265,7 @@ class HandTracker:
             return self.lost(frame, time_s, str(exc), cues)
         self.lost_frames = 0
         R, t = wrist.rotation, wrist.translation_m
-        q = self.model.rest_rad.copy() if q_pred is None else q_pred.copy()
+        q = self.rest_rad.copy() if q_pred is None else q_pred.copy()
         seen = cues.tip_seen
         rays = self.camera.lines_of_sight(np.nan_to_num(cues.tip_uv_px))
         fit = self.fingers.fit(R, t, rays[1:], seen[1:], None if q_pred is None else q_pred[1:])
@@ -230,7 +281,7 @@ class HandTracker:
                 warnings.append(f"thumb tip cue out of reach by {1000 * th.distance_m:.1f} mm")
         occluded = []
         if not np.all(seen):
-            fingers_cam, _ = hand_points_camera(self.model, R, t, q)
+            fingers_cam, _ = self.fk(R, t, q)
             order = self.occlusion.visibility_order(fingers_cam[:, 3], seen)
             for k in order:
                 if seen[k]:
@@ -245,7 +296,7 @@ class HandTracker:
         smoothed = self.smoother.update(raw, time_s)
         out = smoothed if self.smoothing else raw
         self.previous = raw
-        fingers_cam, markers_cam = out.points_camera(self.model)
+        fingers_cam, markers_cam = self.fk(out.wrist.rotation, out.wrist.translation_m, out.angles_rad)
         return TrackFrame(frame=frame, time_s=time_s, ok=True, posture=out, points_camera_m=fingers_cam,
                           markers_camera_m=markers_cam, palm_cues_px=cues.palm_uv_px,
                           tip_cues_px=cues.tip_uv_px, occluded=tuple(occluded), warnings=tuple(warnings))

@@ -57,3 +57,19 @@ def test_rendered_sequence_and_reacquisition():
         assert o.ok
         assert rotation_angle_deg(o.posture.wrist.rotation, tr.posture.wrist.rotation) < 3.0
     json.dumps(outs[5].to_json(model))
+
+
+def test_all_finger_fk_matches_kinematics(model):
+    """The tracker's one-shot FK of the five fingers equals handposture.kinematics per finger."""
+    from handposture.kinematics import hand_points_camera
+    from handposture.tracker import HandPointsFK
+
+    fk = HandPointsFK(model)
+    rng = np.random.default_rng(11)
+    for _ in range(20):
+        q = model.lower_rad + rng.uniform(0, 1, (5, 3)) * (model.upper_rad - model.lower_rad)
+        R = cv2.Rodrigues(rng.normal(size=3))[0]
+        t = rng.normal(size=3)
+        fingers, markers = hand_points_camera(model, R, t, q)
+        f2, m2 = fk(R, t, q)
+        assert np.allclose(fingers, f2, atol=1e-13) and np.allclose(markers, m2, atol=1e-13)
