@@ -172,12 +172,13 @@ class OcclusionModel:
         Mb = M[:, None, :]
         # Other tips' cones, all at once: (K, 4).
         out |= np.any(sphere_in_cone(Mb, self.tip_r, points_camera_m[others, 3], self.tip_r), axis=1)
-        # Phalanges of the other fingers (K, 12), and the own finger's first two (K, 2).
-        a = points_camera_m[others, :3].reshape(-1, 3)
-        b = points_camera_m[others, 1:].reshape(-1, 3)
+        # Phalanges of the other fingers (12) and the own finger's first two (2): (K, 14) at once.
+        K = len(M)
+        a = np.concatenate([np.broadcast_to(points_camera_m[others, :3].reshape(1, -1, 3), (K, 12, 3)),
+                            joints_camera_m[:, :2]], axis=1)
+        b = np.concatenate([np.broadcast_to(points_camera_m[others, 1:].reshape(1, -1, 3), (K, 12, 3)),
+                            joints_camera_m[:, 1:3]], axis=1)
         out |= np.any(sphere_in_dihedron(Mb, self.tip_r, a, b, self.cyl_r), axis=1)
-        out |= np.any(sphere_in_dihedron(Mb, self.tip_r, joints_camera_m[:, :2], joints_camera_m[:, 1:3],
-                                         self.cyl_r), axis=1)
         out |= behind_plate(M, self.tip_r, plate_m)
         return out
 
