@@ -29,6 +29,7 @@ fails too the command is zero velocity (``stopped``). The status is returned wit
 from __future__ import annotations
 
 import inspect
+import operator
 import time
 
 import numpy as np
@@ -187,7 +188,7 @@ class QPController:
                 np.maximum(lo, lo_k, out=lb)
                 np.minimum(hi, hi_k, out=ub)
                 lo, hi = lb, ub
-            if (lb > ub).any():
+            if min(map(operator.sub, ub.tolist(), lb.tolist())) < 0.0:     # any lb > ub (cheap test)
                 bad = lb > ub
                 mid = 0.5 * (lb[bad] + ub[bad])
                 lb[bad] = mid

@@ -95,10 +95,11 @@ class ConfigurationLimit(Limit):
         k = self.gain / state.dt_s
         if k != self._k:
             self._k, self._k_lower, self._k_upper = k, k * self.lower_rad, k * self.upper_rad
+            self._k_0d = np.array(k)                       # a 0-d array multiplies faster than a float
             self._kq, self._out = np.empty_like(self.lower_rad), (np.empty_like(self.lower_rad),
                                                                    np.empty_like(self.lower_rad))
         lower, upper = self._out if out is None else out
-        kq = np.multiply(state.q, k, out=self._kq)
+        kq = np.multiply(state.q, self._k_0d, out=self._kq)
         return None, np.subtract(self._k_lower, kq, out=lower), np.subtract(self._k_upper, kq, out=upper)
 
 
@@ -140,10 +141,10 @@ class FieldOfViewLimit(Limit):
         k = self.gain / state.dt_s
         if k != self._k:
             self._k, self._k_lo, self._k_hi = k, k * self.s_lo, k * self.s_hi
-            self._ks = np.empty_like(self.s_lo)
+            self._ks, self._k_0d = np.empty_like(self.s_lo), np.array(k)
             self._out = (np.empty_like(self.s_lo), np.empty_like(self.s_lo))
         lower, upper = self._out if out is None else out
-        ks = np.multiply(state.features.s_px, k, out=self._ks)
+        ks = np.multiply(state.features.s_px, self._k_0d, out=self._ks)
         return (state.features.jacobian_px, np.subtract(self._k_lo, ks, out=lower),
                 np.subtract(self._k_hi, ks, out=upper))
 

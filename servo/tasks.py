@@ -83,10 +83,9 @@ class FeatureTask:
         if self.feed_forward:
             r -= state.s_star_dot_px_s
         Jt = J.T
-        np.matmul(Jt, J, out=H)
-        H *= 2.0 * self.weight
-        np.matmul(Jt, r, out=c)
-        c *= 2.0 * self.weight
+        w2 = 2.0 * self.weight
+        np.multiply(np.dot(Jt, J, out=H), w2, out=H)
+        np.multiply(np.dot(Jt, r, out=c), w2, out=c)
         return H, c
 
 
