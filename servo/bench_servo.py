@@ -8,6 +8,9 @@ same run is repeated with every other back end and with the IBVS baseline for th
 and 95th percentile, microseconds) next to the bare QP solve time (the floor). Errors are counted once
 converged (after ``settle_s``); violations over the whole run. A last run adds camera noise, frame
 drops, latency and depth error to the 3-point QP.
+
+The IBVS baseline enforces no joint position and no field-of-view limit (only a uniform scaling to
+the velocity limits), so its violation counts are not expected to be zero; the table marks its rows.
 """
 
 from __future__ import annotations
@@ -142,7 +145,7 @@ def table(results: dict) -> str:
              f"{'set':<12}{'feat px rms':>12}{'ori deg rms':>12}{'ori deg max':>12}{'pos mm rms':>11}"
              f"{'jl viol':>8}{'fov viol':>9}{'step us med':>12}{'step us p95':>12}"]
     rows = [(name, results[name]) for name in FEATURE_SETS if name in results]
-    rows += [(f"{name} ibvs", results[name]["backends"]["ibvs"]) for name in FEATURE_SETS if name in results]
+    rows += [(f"{name} ibvs*", results[name]["backends"]["ibvs"]) for name in FEATURE_SETS if name in results]
     if "3_perturbed" in results:
         rows.append(("3 perturbed", results["3_perturbed"]))
     for label, r in rows:
@@ -150,6 +153,8 @@ def table(results: dict) -> str:
                      f"{r['orientation_error_deg_max']:>12.3f}{r['position_error_mm_rms']:>11.2f}"
                      f"{r['joint_limit_violations']:>8d}{r['fov_violations']:>9d}"
                      f"{r['step_time_us_median']:>12.1f}{r['step_time_us_p95']:>12.1f}")
+    lines.append("* IBVS baseline: enforces no joint position or field-of-view limit (only scales the "
+                 "command to the velocity limits); its violations are expected, the QP's must be 0")
     lines += ["", f"{'set':<5}{'backend':<16}{'step us med':>12}{'step us p95':>12}{'solve us med':>13}"
                   f"{'solve us p95':>13}{'step/osqp':>10}{'unsolved':>9}"]
     for name in FEATURE_SETS:
@@ -159,5 +164,6 @@ def table(results: dict) -> str:
         for backend, r in results[name]["backends"].items():
             lines.append(f"{name:<5}{backend:<16}{r['step_time_us_median']:>12.1f}{r['step_time_us_p95']:>12.1f}"
                          f"{r['solve_time_us_median']:>13.1f}{r['solve_time_us_p95']:>13.1f}"
-                         f"{r['step_time_us_median'] / ref:>10.2f}{r['steps_not_solved']:>9d}")
+                         f"{r['step_time_us_median'] / ref:>10.2f}{r['steps_not_solved']:>9d}"
+                         f"{'  (baseline, no limits)' if backend == 'ibvs' else ''}")
     return "\n".join(lines)

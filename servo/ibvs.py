@@ -6,8 +6,14 @@
 
 with ``J_s = ds/dq`` (:class:`~servo.features.GripperPointFeatures`) and ``J⁺`` its pseudo-inverse
 (minimum-norm least squares, :func:`numpy.linalg.lstsq`, singular values below ``rcond`` dropped).
-With ``feed_forward=False`` it is the textbook ``q̇ = -λ J_s⁺ (s - s*)``. No limit is enforced except
-that the command is scaled down uniformly when it exceeds the joint velocity limits (direction kept).
+With ``feed_forward=False`` it is the textbook ``q̇ = -λ J_s⁺ (s - s*)``.
+
+.. warning::
+   A baseline only: it enforces **no joint position limits and no field-of-view limit**. Joints can
+   run past their URDF range and features can leave the image (the simulation counts both as
+   violations; nonzero counts are expected here, not a bug). The only safeguard is that, by default
+   (``scale_to_velocity_limits=True``), a command beyond the joint velocity limits is scaled down
+   uniformly (direction kept). Use :class:`servo.controller.QPController` for a limited controller.
 """
 
 from __future__ import annotations
@@ -22,7 +28,10 @@ from .features import GripperPointFeatures
 
 
 class IBVSController:
-    """``q̇ = -λ J⁺ (s - s*) (+ J⁺ ṡ*)``; :meth:`step` as :meth:`servo.controller.QPController.step`."""
+    """``q̇ = -λ J⁺ (s - s*) (+ J⁺ ṡ*)``; :meth:`step` as :meth:`servo.controller.QPController.step`.
+
+    Enforces no joint position or field-of-view limit (see the module docstring): a baseline.
+    """
 
     def __init__(self, features: GripperPointFeatures, dt_s: float, gain: float = 10.0,
                  feed_forward: bool = True, rcond: float = 1e-6, scale_to_velocity_limits: bool = True):

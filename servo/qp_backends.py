@@ -23,6 +23,8 @@ raises in the control loop.
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 import qpsolvers
 
@@ -30,6 +32,12 @@ from .errors import UnknownSolverError
 
 #: Magnitude standing for an infinite bound.
 INF = 1e30
+
+
+def _finite(x: np.ndarray) -> bool:
+    """Whether every entry of a solution is finite (one dot product: NaN and ±inf propagate into it;
+    a solution beyond ~1e150 also counts as failed)."""
+    return math.isfinite(x.dot(x))
 
 
 def available_backends() -> tuple[str, ...]:
@@ -131,7 +139,7 @@ class OsqpBackend:
             return None
         self._status = status
         self.last_iterations = iterations
-        if x is None or not np.isfinite(x).all():
+        if x is None or not _finite(x):
             return None
         return x
 
@@ -166,7 +174,7 @@ class DaqpBackend:
             return None
         self._status = flag
         self.last_iterations = info.get("iterations", 0)
-        if flag < 1 or not np.isfinite(x).all():
+        if flag < 1 or not _finite(x):
             return None
         return x                                            # a fresh array of each call
 
