@@ -3,7 +3,9 @@
 For each tracked frame, in the glove camera frame, with thumb tip ``m_T`` and index tip ``m_I``:
 
 * grasp point (the TCP origin): ``p = (m_T + m_I) / 2``;
-* closing axis (TCP y, the direction the fingers move along): ``y = (m_I - m_T) / |m_I - m_T|``;
+* closing axis (TCP y, the direction the fingers move along): ``y = (m_I - m_T) / |m_I - m_T|``,
+  held at its last value while the tips are closer than the setup's ``axis_min_gap_m`` (a closed
+  pinch has no axis);
 * approach axis (TCP z): the palm normal ``Y_hand`` (the wrist rotation's second column, pointing out
   of the palm) made orthogonal to ``y``; ``x = y × z``;
 * aperture: the gap between the two tip spheres, ``|m_I - m_T| - 2 r_tip`` plus a margin, scaled by
@@ -203,6 +205,29 @@ def smooth_hand_grasps(times_s: np.ndarray, grasps: Sequence[HandGrasp | None],
     return out
 
 
+def hold_closing_axis(grasps: Sequence[HandGrasp | None], min_gap_m: float) -> list[HandGrasp | None]:
+    """Keep the closing axis of the last frame whose tips were ``min_gap_m`` apart or more.
+
+    As a pinch closes, the thumb and index tips meet and the direction between them stops being a
+    grasp axis (with a tracker's centimetre of depth error it can swing by any angle). For frames
+    whose tip gap is shorter, the hand-frame direction of the last wider frame is kept (the next
+    wider one before the first), with the frame's own gap length.
+    """
+    out = list(grasps)
+    wide = [i for i, g in enumerate(grasps) if g is not None and np.linalg.norm(g.gap_hand_m) >= min_gap_m]
+    if not wide or min_gap_m <= 0:
+        return out
+    for i, g in enumerate(grasps):
+        if g is None or np.linalg.norm(g.gap_hand_m) >= min_gap_m:
+            continue
+        earlier = [j for j in wide if j < i]
+        ref = grasps[earlier[-1] if earlier else wide[0]].gap_hand_m
+        direction = ref / np.linalg.norm(ref)
+        out[i] = HandGrasp(g.rotation, g.translation_m, g.point_hand_m,
+                           direction * np.linalg.norm(g.gap_hand_m), g.weight)
+    return out
+
+
 def grasp_sample_from_hand(grasp: HandGrasp, model: HandModel, setup: ServoSetup,
                            transform_handcam_to_robot: tuple[np.ndarray, np.ndarray],
                            aperture_range_m: tuple[float, float]) -> GraspSample | None:
@@ -345,7 +370,8 @@ def desired_from_track(frames: Sequence[TrackFrame], model: HandModel, setup: Se
     if np.any(np.diff(times) <= 0):
         raise DesiredTrajectoryError("frame times of the track do not increase; check its 'time' fields")
     mapping = setup.transform_handcam_to_robot(hand_camera)
-    grasps = smooth_hand_grasps(times, [hand_grasp(f) for f in frames], setup.hand_smoothing_s)
+    grasps = hold_closing_axis([hand_grasp(f) for f in frames], setup.axis_min_gap_m)
+    grasps = smooth_hand_grasps(times, grasps, setup.hand_smoothing_s)
     samples = [None if g is None else grasp_sample_from_hand(g, model, setup, mapping, aperture_range_m)
                for g in grasps]
     good = [i for i, s in enumerate(samples) if s is not None]

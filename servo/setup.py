@@ -76,6 +76,9 @@ class ServoSetup:
     hand_smoothing_s:
         Standard deviation (seconds) of the smoothing of the thumb-index grasp geometry in the hand
         frame (:func:`servo.desired.smooth_hand_grasps`); 0 for none.
+    axis_min_gap_m:
+        Below this distance between the thumb and index tip centres the closing axis is held
+        (:func:`servo.desired.hold_closing_axis`); 0 for never.
     """
 
     transform_handcam_to_operator: np.ndarray
@@ -87,6 +90,7 @@ class ServoSetup:
     max_gap_s: float
     aperture_margin_m: float
     hand_smoothing_s: float = 0.0
+    axis_min_gap_m: float = 0.0
 
     def __post_init__(self):
         for name, shape in (("transform_handcam_to_operator", (4, 4)), ("rotation", (3, 3)),
@@ -168,6 +172,7 @@ def setup_from_dict(data: dict, path: str = "<setup>") -> ServoSetup:
         max_gap_s=_number(desired, "max_gap_s", "desired.max_gap_s", path, nonneg=True),
         aperture_margin_m=_number(desired, "aperture_margin_m", "desired.aperture_margin_m", path),
         hand_smoothing_s=_number(desired, "hand_smoothing_s", "desired.hand_smoothing_s", path, nonneg=True),
+        axis_min_gap_m=_number(desired, "axis_min_gap_m", "desired.axis_min_gap_m", path, nonneg=True),
     )
 
 

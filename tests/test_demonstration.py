@@ -30,7 +30,8 @@ def _truth_frames(model, seq):
 
 @pytest.mark.parametrize("seed", [0, 1])
 def test_demonstration_maps_back_onto_the_desired_poses(model, seed):
-    setup = replace(load_setup(), hand_smoothing_s=0.0)  # exact inverse: no smoothing of the grasp
+    # The exact inverse: no smoothing of the grasp geometry, no holding of the closing axis.
+    setup = replace(load_setup(), hand_smoothing_s=0.0, axis_min_gap_m=0.0)
     G = _grasp(0.5, 0.05 * seed)
     demo = make_demonstration(model, CAM, setup, G, 0.07, np.random.default_rng(seed))
     desired = desired_from_track(_truth_frames(model, demo.sequence), model, setup, (0.0, 0.08), CAM)
@@ -46,6 +47,13 @@ def test_demonstration_maps_back_onto_the_desired_poses(model, seed):
     np.testing.assert_allclose(desired.positions_m[before][-1], G[:3, 3], atol=1e-9)
     np.testing.assert_allclose(desired.apertures_m[before], 0.07, atol=1e-3)
     assert desired.apertures_m[-1] < 0.005
+    # With the default setup the closing axis stops turning once the tips are close.
+    held = desired_from_track(_truth_frames(model, demo.sequence), model,
+                              replace(load_setup(), hand_smoothing_s=0.0), (0.0, 0.08), CAM)
+    late = held.apertures_m < 0.04 - 2 * model.tip_radius_m
+    assert late.sum() > 3
+    axes = held.rotations[late][:, :, 1]
+    np.testing.assert_allclose(axes - axes[0], 0.0, atol=1e-9)  # the wrist is still, so is the axis
     # The wrist is held still while the pinch closes.
     closing = demo.sequence.translations_m[before.sum():]
     np.testing.assert_allclose(closing - closing[0], 0.0, atol=1e-12)
