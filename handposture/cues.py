@@ -716,23 +716,33 @@ class CueTracker:
         """
         dots = [i for i in range(len(predicted)) if have[i]]
         g2 = gate * gate
-        usable = [j for j, b in enumerate(blobs)
-                  if any((b.uv[0] - predicted[i][0]) ** 2 + (b.uv[1] - predicted[i][1]) ** 2 <= g2
-                         for i in dots)]
-        options = usable + [None] * len(dots)
-        best, best_cost = (), np.inf
-        for perm in set(itertools.permutations(options, len(dots))):
-            cost = 0.0
-            for i, j in zip(dots, perm, strict=True):
-                if j is None:
-                    cost += 1.0
-                    continue
-                dx = blobs[j].uv[0] - predicted[i][0]
-                dy = blobs[j].uv[1] - predicted[i][1]
-                dd = (dx * dx + dy * dy) / (gate * gate)
-                cost += np.inf if dd > 1.0 else dd - blobs[j].score
-            if cost < best_cost:
-                best, best_cost = perm, cost
+        # cost[a][j]: dot dots[a] takes blob j (inf beyond the gate); unassigned costs 1.
+        cost = []
+        for i in dots:
+            pu, pv = float(predicted[i][0]), float(predicted[i][1])
+            row = []
+            for b in blobs:
+                dd = ((b.uv[0] - pu) ** 2 + (b.uv[1] - pv) ** 2) / g2
+                row.append(math.inf if dd > 1.0 else dd - b.score)
+            cost.append(row)
+        best, best_cost = [None] * len(dots), float(len(dots))
+
+        def search(a: int, used: frozenset, chosen: list, total: float) -> None:
+            nonlocal best, best_cost
+            if a == len(dots):
+                if total < best_cost:
+                    best, best_cost = chosen[:], total
+                return
+            for j, c in enumerate(cost[a]):
+                if j not in used and math.isfinite(c):
+                    chosen.append(j)
+                    search(a + 1, used | {j}, chosen, total + c)
+                    chosen.pop()
+            chosen.append(None)
+            search(a + 1, used, chosen, total + 1.0)
+            chosen.pop()
+
+        search(0, frozenset(), [], 0.0)
         return [(i, blobs[j]) for i, j in zip(dots, best, strict=True) if j is not None]
 
     @staticmethod

@@ -223,15 +223,20 @@ class FingerSolver:
             off = np.clip(off, -0.5, 0.5)
             step = (self.upper[:, 0] - self.lower[:, 0]) / (K - 1)
             q0_ref = q0_best + off * step
-            qr, mr, lr = self.evaluate(origin, dirs, q0_ref[:, None])
+            # The kept sample and its refinement in one evaluation (columns 0 and 1).
+            q2c, m2c, l2c = self.evaluate(origin, dirs, np.stack([q0_best, q0_ref], axis=1))
+            qr, mr = q2c[:, 1:], m2c[:, 1:]
             sr = mr[:, 0] - self.rest_weight * ((q0_ref - self.rest_q0[:, 0]) / self.span[:, 0]) ** 2
             if pred is not None:
                 dq = (qr[:, 0] - pred) / self.span
                 sr = sr - self.prediction_weight * np.sum(dq * dq, axis=-1)
             better = sr >= score[rows, best]
             q0_best = np.where(better, q0_ref, q0_best)
-        # Exact solve of the kept candidate.
-        qk, mk, lk = self.evaluate(origin, dirs, q0_best[:, None])
+            pick = better.astype(int)
+            qk, mk, lk = (x[rows, pick][:, None] for x in (q2c, m2c, l2c))
+        else:
+            # Exact solve of the kept candidate.
+            qk, mk, lk = self.evaluate(origin, dirs, q0_best[:, None])
         s, c = np.sin(q0_best), np.cos(q0_best)
         lam_k = lk[:, 0]
         with np.errstate(invalid="ignore"):
