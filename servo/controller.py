@@ -97,6 +97,9 @@ class QPController:
         self.P = np.zeros((nq, nq))
         self.c = np.zeros(nq)
         self._diag = self.P.reshape(-1)[:: nq + 1]           # writable view of P's diagonal
+        #: Rows ``A`` (m, nq) of the non-box limits, stacked. With a single such limit (the default:
+        #: the field of view) it is that limit's own matrix after :meth:`build` (the image Jacobian
+        #: buffer, no copy): read it, do not write it.
         self.A = np.zeros((m, nq))
         #: Bounds of ``[I; A] q̇``: the first nq entries bound q̇ (``lb``, ``ub`` are views), then the rows.
         self.l = np.zeros(nq + m)
