@@ -1,7 +1,9 @@
 """Bench section ``tracking``: accuracy and speed of hand posture tracking.
 
-Sequences: the project's own renderer (every kind of :data:`handposture.sequences.SEQUENCE_KINDS`)
-and the four samples in ``../shared/data`` (another renderer). Per sequence: ok-rate (over frames
+Sequences: the project's own renderer (every kind of :data:`handposture.sequences.SEQUENCE_KINDS`),
+grasp-trial demonstrations as :mod:`servo.trials` renders them (the trials' glove camera 0.7 m
+obliquely above the hand, palm dots seen at ~40 degrees and often touching in the image), and the
+four samples in ``../shared/data`` (another renderer). Per sequence: ok-rate (over frames
 whose three palm dots are visible), wrist rotation and translation error, 3D error of visible and
 of occluded tips, all-points error, cue error in pixels (median, p95) of visible cues, depth error
 of visible tips along their line of sight (where one cue leaves the error), and tracker frames per
@@ -82,6 +84,31 @@ def _evaluate(frames, truths, model, camera) -> dict:
             "tracker_fps": n / track_s, "hsv_fps": n / hsv_s}
 
 
+#: Grasp-trial seeds whose demonstrations are tracked (rendered as in :func:`servo.trials.run_trial_record`).
+DEMO_SEEDS = (0, 1, 2)
+
+
+def _demonstration(seed: int, model):
+    """Rendered frames ``(image, truth)`` of trial ``seed``'s demonstration, and the glove camera."""
+    from handposture.render import render_sequence
+    from robots.arm import load_arm
+    from robots.scene import default_scene
+    from servo.demonstration import make_demonstration
+    from servo.setup import load_setup
+    from servo.trials import TrialConfig, grasp_pose, sample_object
+
+    config = TrialConfig()
+    rng = np.random.default_rng([int(seed), 20261213])
+    arm, scene = load_arm(config.robot), default_scene(config.robot)
+    obj = sample_object(rng, config, scene.table)
+    G = grasp_pose(obj, scene.table, config)
+    aperture = arm.gripper.clip(float(obj.size_m[1]) + config.open_margin_m)
+    demo = make_demonstration(model, config.glove_camera, load_setup(config.setup_path), G, aperture, rng,
+                              config.plan)
+    frames = list(render_sequence(demo.sequence, model, config.glove_camera, config.render_options, seed))
+    return frames, config.glove_camera
+
+
 def run(quick: bool = False, progress=None) -> dict:
     from handposture.render import default_camera, render_kind
     from handposture.sequences import SEQUENCE_KINDS
@@ -95,6 +122,12 @@ def run(quick: bool = False, progress=None) -> dict:
         camera = default_camera()
         pairs = list(render_kind(kind, n_frames, seed=1, model=model, camera=camera))
         results[f"render_{kind}"] = _evaluate([p[0] for p in pairs], [p[1] for p in pairs], model, camera)
+    for seed in DEMO_SEEDS[:1] if quick else DEMO_SEEDS:
+        if progress:
+            progress(f"tracking: rendering and tracking grasp demonstration {seed}")
+        pairs, camera = _demonstration(seed, model)
+        pairs = pairs[:n_frames]
+        results[f"trial_demo_{seed}"] = _evaluate([p[0] for p in pairs], [p[1] for p in pairs], model, camera)
     for folder in sorted(SAMPLES.glob("sample_*")) if SAMPLES.is_dir() else []:
         if progress:
             progress(f"tracking: {folder.name}")
