@@ -3,9 +3,9 @@
 For each tracked frame, in the glove camera frame, with thumb tip ``m_T`` and index tip ``m_I``:
 
 * grasp point (the TCP origin): ``p = (m_T + m_I) / 2``;
-* closing axis (TCP y, the direction the fingers move along): ``y = (m_I - m_T) / |m_I - m_T|``,
-  held at its last value while the tips are closer than the setup's ``axis_min_gap_m`` (a closed
-  pinch has no axis);
+* closing axis (TCP y, the direction the fingers move along): ``y = (m_I - m_T) / |m_I - m_T|``;
+  while the tips are closer than the setup's ``axis_min_gap_m`` the whole grasp pose is held at its
+  last value and only the aperture follows (a closing pinch has no axis);
 * approach axis (TCP z): the palm normal ``Y_hand`` (the wrist rotation's second column, pointing out
   of the palm) made orthogonal to ``y``; ``x = y × z``;
 * aperture: the gap between the two tip spheres, ``|m_I - m_T| - 2 r_tip`` plus a margin, scaled by
@@ -206,12 +206,13 @@ def smooth_hand_grasps(times_s: np.ndarray, grasps: Sequence[HandGrasp | None],
 
 
 def hold_closing_axis(grasps: Sequence[HandGrasp | None], min_gap_m: float) -> list[HandGrasp | None]:
-    """Keep the closing axis of the last frame whose tips were ``min_gap_m`` apart or more.
+    """Hold the grasp pose of the last frame whose tips were ``min_gap_m`` apart or more.
 
     As a pinch closes, the thumb and index tips meet and the direction between them stops being a
-    grasp axis (with a tracker's centimetre of depth error it can swing by any angle). For frames
-    whose tip gap is shorter, the hand-frame direction of the last wider frame is kept (the next
-    wider one before the first), with the frame's own gap length.
+    grasp axis (with a tracker's centimetre of depth error it can swing by any angle), and the hand
+    turns little. For frames whose tip gap is shorter, the wrist pose, grasp point and axis direction
+    of the last wider frame are kept (the next wider one before the first) with the frame's own gap
+    length: the gripper closes where the pinch began to close.
     """
     out = list(grasps)
     wide = [i for i, g in enumerate(grasps) if g is not None and np.linalg.norm(g.gap_hand_m) >= min_gap_m]
@@ -221,9 +222,9 @@ def hold_closing_axis(grasps: Sequence[HandGrasp | None], min_gap_m: float) -> l
         if g is None or np.linalg.norm(g.gap_hand_m) >= min_gap_m:
             continue
         earlier = [j for j in wide if j < i]
-        ref = grasps[earlier[-1] if earlier else wide[0]].gap_hand_m
-        direction = ref / np.linalg.norm(ref)
-        out[i] = HandGrasp(g.rotation, g.translation_m, g.point_hand_m,
+        ref = grasps[earlier[-1] if earlier else wide[0]]
+        direction = ref.gap_hand_m / np.linalg.norm(ref.gap_hand_m)
+        out[i] = HandGrasp(ref.rotation, ref.translation_m, ref.point_hand_m,
                            direction * np.linalg.norm(g.gap_hand_m), g.weight)
     return out
 

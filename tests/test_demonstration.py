@@ -47,13 +47,14 @@ def test_demonstration_maps_back_onto_the_desired_poses(model, seed):
     np.testing.assert_allclose(desired.positions_m[before][-1], G[:3, 3], atol=1e-9)
     np.testing.assert_allclose(desired.apertures_m[before], 0.07, atol=1e-3)
     assert desired.apertures_m[-1] < 0.005
-    # With the default setup the closing axis stops turning once the tips are close.
+    # With the default setup the grasp pose stops moving once the tips are close.
     held = desired_from_track(_truth_frames(model, demo.sequence), model,
                               replace(load_setup(), hand_smoothing_s=0.0), (0.0, 0.08), CAM)
     late = held.apertures_m < 0.04 - 2 * model.tip_radius_m
     assert late.sum() > 3
     axes = held.rotations[late][:, :, 1]
-    np.testing.assert_allclose(axes - axes[0], 0.0, atol=1e-9)  # the wrist is still, so is the axis
+    np.testing.assert_allclose(axes - axes[0], 0.0, atol=1e-9)
+    np.testing.assert_allclose(held.positions_m[late] - held.positions_m[late][0], 0.0, atol=1e-9)
     # The wrist is held still while the pinch closes.
     closing = demo.sequence.translations_m[before.sum():]
     np.testing.assert_allclose(closing - closing[0], 0.0, atol=1e-12)
