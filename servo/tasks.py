@@ -45,7 +45,7 @@ class FeatureTask:
         self.gain = _positive(gain, "feature task gain")
         self.weight = _positive(weight, "feature task weight")
         self.feed_forward = bool(feed_forward)
-        self._H = self._c = self._r = None
+        self._H = self._c = self._r = self._Jw = None
 
     def compute_error(self, state: ControlState) -> np.ndarray:
         """``e = s - s*`` (2n,), pixels."""
@@ -67,25 +67,24 @@ class FeatureTask:
         """``(H, c) = (2 w JᵀJ, -2 w Jᵀ b)``.
 
         Written into ``out = (H (nq, nq), c (nq,))`` when given, else into buffers of the task that the
-        next call overwrites (no allocation in the control loop). ``c`` is computed as
-        ``2 w Jᵀ r`` with ``r = -b = λ (s - s*) - ṡ*``.
+        next call overwrites (no allocation in the control loop). Computed as ``H = (2 w J)ᵀ J`` and
+        ``c = (2 w J)ᵀ r`` with ``r = -b = λ (s - s*) - ṡ*``.
         """
         J = state.features.jacobian_px
         if out is None:
             if self._H is None or self._H.shape[0] != J.shape[1]:
                 self._H, self._c = np.empty((J.shape[1], J.shape[1])), np.empty(J.shape[1])
             out = (self._H, self._c)
-        if self._r is None or self._r.size != J.shape[0]:
-            self._r = np.empty(J.shape[0])
+        if self._r is None or self._r.shape != J.shape:
+            self._r, self._Jw = np.empty(J.shape[0]), np.empty(J.shape)
         H, c = out
         r = np.subtract(state.s_px, state.s_star_px, out=self._r)
         r *= self.gain
         if self.feed_forward:
             r -= state.s_star_dot_px_s
-        Jt = J.T
-        w2 = 2.0 * self.weight
-        np.multiply(np.dot(Jt, J, out=H), w2, out=H)
-        np.multiply(np.dot(Jt, r, out=c), w2, out=c)
+        Jw_t = np.multiply(J, 2.0 * self.weight, out=self._Jw).T
+        np.dot(Jw_t, J, out=H)
+        np.dot(Jw_t, r, out=c)
         return H, c
 
 
