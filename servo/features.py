@@ -126,9 +126,7 @@ class GripperPointFeatures:
         self.arm = arm
         self.camera = robot_camera(camera)
         self.point_set = arm.point_set(point_set) if isinstance(point_set, str) else point_set
-        if not depth_scale > 0:
-            raise DesiredFeatureError(f"depth_scale must be positive, got {depth_scale}")
-        self.depth_scale = float(depth_scale)
+        self.depth_scale = depth_scale
         self._model = arm.control_model
         self._data = self._model.createData()
         self._frame = arm.tcp_frame_id
@@ -146,7 +144,6 @@ class GripperPointFeatures:
         for i, p in enumerate(pts):
             C[i, :, 3:] = -np.array([[0.0, -p[2], p[1]], [p[2], 0.0, -p[0]], [-p[1], p[0], 0.0]])
         self._C = C.reshape(3 * n, 6)
-        self._inv_scale = 1.0 / self.depth_scale
         # E_i = [[1, 0, u_i], [0, 1, v_i]]: its last column is the feature vector itself.
         self._E = np.zeros((n, 2, 3))
         self._E[:, 0, 0] = self._E[:, 1, 1] = 1.0
@@ -163,6 +160,18 @@ class GripperPointFeatures:
         #: TCP pose (4, 4) at the last update (a new array at each update).
         self.transform_tcp_to_world = np.eye(4)
         self._tcp = self._data.oMf[self._frame]              # live reference, refreshed by Pinocchio
+
+    @property
+    def depth_scale(self) -> float:
+        """Factor on the depths of the interaction matrix (settable, e.g. to simulate a depth error)."""
+        return self._depth_scale
+
+    @depth_scale.setter
+    def depth_scale(self, value: float) -> None:
+        if not value > 0:
+            raise DesiredFeatureError(f"depth_scale must be positive, got {value}")
+        self._depth_scale = float(value)
+        self._inv_scale = 1.0 / self._depth_scale
 
     @property
     def points_camera_m(self) -> np.ndarray:

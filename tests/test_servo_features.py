@@ -168,3 +168,18 @@ def test_desired_feature_outside_image_or_behind_camera():
     traj = FeatureTrajectory(np.array([0.0, 1.0]), np.full((2, 6), 700.0), np.zeros((2, 6)))
     with pytest.raises(DesiredFeatureError, match="outside the 640x480 image"):
         traj.check_in_image(cam)
+
+
+def test_depth_scale_set_after_construction_applies():
+    # The simulation sets depth_scale on an existing feature model to emulate a depth error.
+    arm = load_arm("panda")
+    cam = default_scene("panda").camera
+    f = GripperPointFeatures(arm, cam, "3")
+    q = np.array(arm.q_rest)
+    f.update(q)
+    exact = f.jacobian_px.copy()
+    f.depth_scale = 1.25
+    f.update(q)
+    np.testing.assert_allclose(f.jacobian_px, exact / 1.25, rtol=1e-12)
+    with pytest.raises(DesiredFeatureError, match="positive"):
+        f.depth_scale = 0.0
