@@ -16,6 +16,12 @@ shows), with two intuitive parameters and no model of the motion; a Kalman filte
 ``f_d`` and also serves as the constant-velocity prediction ``x_{k+1} = \\hat x_k + \\dot{\\hat x} T_e``
 that places the search windows and seeds the finger fits.
 
+The wrist rotation's ``beta`` (10 per rad/s) is set, as Casiez et al. advise, by raising it until
+the lag on fast motion is small while ``f_c,min`` keeps the rest jitter: with 0.8 a 3 rad/s turn
+lagged 4.4 degrees (the tracker's median wrist error on the waving sequences was the filter's lag,
+3.7 degrees against 0.3 unfiltered); with 10 it lags 0.8 degrees, and 0.3 degrees of jitter at rest
+still comes out at half (``tests/test_smoothing.py``).
+
 Angles are filtered per component; the wrist rotation is filtered on the rotation vector of its
 increment from the previous filtered rotation, ``R_k = \\hat R_{k-1} \\exp(\\alpha \\log(\\hat R_{k-1}^T
 R_k^{meas}))`` (componentwise alpha on the rotation vector), so the filter never meets the
@@ -80,7 +86,7 @@ class PostureSmoother:
 
     def __init__(self, angle_min_cutoff_hz: float = 2.0, angle_beta: float = 0.8,
                  translation_min_cutoff_hz: float = 2.0, translation_beta: float = 20.0,
-                 rotation_min_cutoff_hz: float = 2.0, rotation_beta: float = 0.8):
+                 rotation_min_cutoff_hz: float = 2.0, rotation_beta: float = 10.0):
         self.angles = OneEuroFilter(angle_min_cutoff_hz, angle_beta)
         self.translation = OneEuroFilter(translation_min_cutoff_hz, translation_beta)
         self.rotation_increment = OneEuroFilter(rotation_min_cutoff_hz, rotation_beta)

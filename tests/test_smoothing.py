@@ -34,3 +34,29 @@ def test_posture_smoother_predicts_rotation():
     from handposture.posture import rotation_angle_deg
 
     assert rotation_angle_deg(p.wrist.rotation, R_true) < 1.0
+
+
+def test_posture_smoother_rotation_lag_and_rest_jitter():
+    """Default wrist filter: under 1.5 degrees of lag on a 3 rad/s turn, rest jitter at least halved."""
+    import cv2
+
+    from handposture.posture import rotation_angle_deg
+
+    rng = np.random.default_rng(0)
+    s = PostureSmoother()
+    noisy, out = [], []
+    for k in range(300):
+        R = cv2.Rodrigues(rng.normal(size=3) * np.radians(0.3))[0]
+        p = s.update(HandPosture(WristPose(R, [0.0, 0.0, 0.5]), np.zeros((5, 3))), k / 30)
+        if k > 30:
+            noisy.append(rotation_angle_deg(R, np.eye(3)))
+            out.append(rotation_angle_deg(p.wrist.rotation, np.eye(3)))
+    assert np.mean(out) < 0.55 * np.mean(noisy)
+    s = PostureSmoother()
+    lag = []
+    for k in range(60):
+        R = cv2.Rodrigues(np.array([0.0, 0.0, 0.1 * k]))[0]
+        p = s.update(HandPosture(WristPose(R, [0.0, 0.0, 0.5]), np.zeros((5, 3))), k / 30)
+        if k > 20:
+            lag.append(rotation_angle_deg(p.wrist.rotation, R))
+    assert np.mean(lag) < 1.5
