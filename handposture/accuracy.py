@@ -3,7 +3,8 @@
 Per frame pair (tracked, truth), over frames the tracker called ok: wrist rotation error (geodesic
 angle of ``R_t^T R``), wrist translation error, 3D error of the fingertips the truth calls visible
 (``visible >= 0.3``) and of the occluded ones, the error of every finger point, the component of the
-visible-tip error along the true line of sight (depth: where a single cue leaves the ambiguity), and
+visible-tip error along the true line of sight (depth: where a single cue leaves the ambiguity) and
+across it (lateral), and
 the pixel error of the visible cues. The ok-rate counts the frames whose three palm dots are visible.
 """
 
@@ -32,7 +33,7 @@ def track_accuracy(tracked: Sequence[TrackFrame], truth: Sequence[TrackFrame]) -
 
     Frames are paired in order; the shorter sequence sets the count.
     """
-    rot, trans, vis, occ, allp, cue, depth = [], [], [], [], [], [], []
+    rot, trans, vis, occ, allp, cue, depth, lateral = [], [], [], [], [], [], [], []
     palm_visible = ok_palm = ok = 0
     for out, tr in zip(tracked, truth, strict=False):
         v = tr.visible or {}
@@ -51,7 +52,9 @@ def track_accuracy(tracked: Sequence[TrackFrame], truth: Sequence[TrackFrame]) -
             if v.get(name, 1.0) >= VISIBLE:
                 vis.append(1e3 * float(np.linalg.norm(err)))
                 ray = tr.points_camera_m[k, 3] / np.linalg.norm(tr.points_camera_m[k, 3])
-                depth.append(1e3 * abs(float(err @ ray)))
+                along = float(err @ ray)
+                depth.append(1e3 * abs(along))
+                lateral.append(1e3 * float(np.linalg.norm(err - along * ray)))
                 if np.all(np.isfinite(out.tip_cues_px[k])):
                     cue.append(float(np.linalg.norm(out.tip_cues_px[k] - tr.tip_cues_px[k])))
             else:
@@ -64,6 +67,6 @@ def track_accuracy(tracked: Sequence[TrackFrame], truth: Sequence[TrackFrame]) -
               "ok_rate_palm_visible": ok_palm / palm_visible if palm_visible else None}
     for key, values in (("wrist_rot_deg", rot), ("wrist_trans_mm", trans), ("visible_tip_mm", vis),
                         ("occluded_tip_mm", occ), ("all_points_mm", allp), ("cue_px", cue),
-                        ("visible_tip_depth_mm", depth)):
+                        ("visible_tip_depth_mm", depth), ("visible_tip_lateral_mm", lateral)):
         result[f"{key}_median"], result[f"{key}_p95"] = _stats(values)
     return result

@@ -19,15 +19,14 @@ from pathlib import Path
 import cv2
 import numpy as np
 
+from handposture.accuracy import track_accuracy
 from handposture.camera import load_calibration
 from handposture.frames import open_frames
-from handposture.model import FINGER_NAMES, load_hand_model
-from handposture.posture import rotation_angle_deg
+from handposture.model import load_hand_model
 from handposture.track import read_track
 from handposture.tracker import HandTracker
 
 SAMPLES = Path(__file__).resolve().parents[2] / "shared" / "data"
-VISIBLE = 0.3
 
 
 def _evaluate(frames, truths, model, camera) -> dict:
@@ -39,49 +38,9 @@ def _evaluate(frames, truths, model, camera) -> dict:
     for img in frames:
         cv2.cvtColor(img, cv2.COLOR_BGR2HSV)
     hsv_s = time.perf_counter() - t0
-    rot, trans, vis, occ, allp, cue, depth = [], [], [], [], [], [], []
-    palm_visible = ok_palm = 0
-    for out, tr in zip(outs, truths, strict=True):
-        v = tr.visible or {}
-        palm_vis = all(v.get(f"palm{k}", 1.0) >= VISIBLE for k in range(3))
-        palm_visible += palm_vis
-        if not out.ok:
-            continue
-        ok_palm += palm_vis
-        rot.append(float(rotation_angle_deg(out.posture.wrist.rotation, tr.posture.wrist.rotation)))
-        dt = out.posture.wrist.translation_m - tr.posture.wrist.translation_m
-        trans.append(1e3 * float(np.linalg.norm(dt)))
-        allp.extend((1e3 * np.linalg.norm(out.points_camera_m - tr.points_camera_m, axis=-1)).ravel())
-        for k, name in enumerate(FINGER_NAMES):
-            e = 1e3 * float(np.linalg.norm(out.points_camera_m[k, 3] - tr.points_camera_m[k, 3]))
-            if v.get(name, 1.0) >= VISIBLE:
-                vis.append(e)
-                ray = tr.points_camera_m[k, 3] / np.linalg.norm(tr.points_camera_m[k, 3])
-                depth.append(1e3 * abs(float((out.points_camera_m[k, 3] - tr.points_camera_m[k, 3]) @ ray)))
-                if np.all(np.isfinite(out.tip_cues_px[k])):
-                    cue.append(float(np.linalg.norm(out.tip_cues_px[k] - tr.tip_cues_px[k])))
-            else:
-                occ.append(e)
-        for k in range(3):
-            if v.get(f"palm{k}", 1.0) >= VISIBLE and np.all(np.isfinite(out.palm_cues_px[k])):
-                cue.append(float(np.linalg.norm(out.palm_cues_px[k] - tr.palm_cues_px[k])))
-
-    def med(x):
-        return float(np.median(x)) if len(x) else None
-
-    def p95(x):
-        return float(np.percentile(x, 95)) if len(x) else None
-
-    n = len(frames)
-    return {"frames": n, "ok_rate_palm_visible": ok_palm / palm_visible if palm_visible else None,
-            "ok_frames": sum(o.ok for o in outs),
-            "wrist_rot_deg_median": med(rot), "wrist_trans_mm_median": med(trans),
-            "visible_tip_mm_median": med(vis), "occluded_tip_mm_median": med(occ),
-            "all_points_mm_median": med(allp), "cue_px_median": med(cue), "cue_px_p95": p95(cue),
-            "visible_tip_depth_mm_median": med(depth),
-            "visible_tip_lateral_mm_median": (float(np.median(np.sqrt(np.maximum(
-                np.square(vis) - np.square(depth), 0)))) if vis else None),
-            "tracker_fps": n / track_s, "hsv_fps": n / hsv_s}
+    result = track_accuracy(outs, truths)
+    result.update(tracker_fps=len(frames) / track_s, hsv_fps=len(frames) / hsv_s)
+    return result
 
 
 #: Grasp-trial seeds whose demonstrations are tracked (rendered as in :func:`servo.trials.run_trial_record`).
