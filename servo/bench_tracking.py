@@ -22,7 +22,7 @@ import numpy as np
 from handposture.accuracy import track_accuracy
 from handposture.camera import load_calibration
 from handposture.frames import open_frames
-from handposture.model import load_hand_model
+from handposture.model import FINGER_NAMES, load_hand_model
 from handposture.track import read_track
 from handposture.tracker import HandTracker
 
@@ -40,7 +40,43 @@ def _evaluate(frames, truths, model, camera) -> dict:
     hsv_s = time.perf_counter() - t0
     result = track_accuracy(outs, truths)
     result.update(tracker_fps=len(frames) / track_s, hsv_fps=len(frames) / hsv_s)
+    result.update(_ambiguity(truths, model, camera))
     return result
+
+
+def _ambiguity(truths, model, camera) -> dict:
+    """Where the visible-tip error comes from, with detection and wrist errors taken away.
+
+    With the true wrist pose and the exact projected tip centres (so only the finger fit is left),
+    the fingers index..little are fitted by the tracker's rule (abduction chosen away from critical
+    positions, no history), and again with the true abduction (an oracle: what a second cue per
+    finger, which fixed the abduction, would give). Median 3D tip errors in mm over visible tips.
+    """
+    from handposture.fingers import FingerSolver
+    from handposture.kinematics import finger_points_hand
+
+    solver = FingerSolver(model, rest_weight=1.0)
+    rule, oracle = [], []
+    for tr in truths:
+        if tr.posture is None or tr.visible is None:
+            continue
+        R, t = tr.posture.wrist.rotation, tr.posture.wrist.translation_m
+        seen = np.array([tr.visible.get(n, 0.0) >= 0.3 for n in FINGER_NAMES[1:]])
+        if not seen.any():
+            continue
+        rays = camera.lines_of_sight(tr.tip_cues_px[1:])
+        fit = solver.fit(R, t, rays, seen)
+        q_true = tr.posture.angles_rad[1:]
+        q_oracle, _, _ = solver.evaluate(-(R.T @ t), rays @ R, q_true[:, :1])
+        for k, finger in enumerate(model.fingers[1:]):
+            if not seen[k]:
+                continue
+            true_tip = tr.points_camera_m[k + 1, 3]
+            for q, out in ((fit.angles_rad[k], rule), (q_oracle[k, 0], oracle)):
+                tip = R @ finger_points_hand(finger, q)[3] + t
+                out.append(1e3 * float(np.linalg.norm(tip - true_tip)))
+    return {"fit_true_cues_tip_mm_median": float(np.median(rule)) if rule else None,
+            "oracle_abduction_tip_mm_median": float(np.median(oracle)) if oracle else None}
 
 
 #: Grasp-trial seeds whose demonstrations are tracked (rendered as in :func:`servo.trials.run_trial_record`).
@@ -113,9 +149,13 @@ def table(results: dict) -> str:
             ("cue px", "cue_px_median", 1, ".2f"), ("p95 px", "cue_px_p95", 1, ".2f"),
             ("depth mm", "visible_tip_depth_mm_median", 1, ".1f"),
             ("lat mm", "visible_tip_lateral_mm_median", 1, ".1f"),
+            ("rule mm", "fit_true_cues_tip_mm_median", 1, ".1f"),
+            ("q0* mm", "oracle_abduction_tip_mm_median", 1, ".1f"),
             ("fps", "tracker_fps", 1, ".0f"), ("fps+dec", "tracker_fps_with_decoding", 1, ".0f"),
             ("hsv fps", "hsv_fps", 1, ".0f")]
     lines = ["targets: ok>=99% rot<=2° t<=5mm vis<=8mm occ<=20mm cue<=0.5px fps>=500 (no decoding)",
+             "rule mm / q0* mm: index..little tip error with the true wrist and exact cues, by the "
+             "tracker's abduction rule / with the true abduction (what limits vis mm)",
              f"{'sequence':<20}" + "".join(f"{c[0]:>9}" for c in cols)]
     for name, r in results.items():
         cells = []
