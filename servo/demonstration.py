@@ -137,13 +137,32 @@ def make_demonstration(model: HandModel, hand_camera: PinholeCamera, setup: Serv
     q_closed[:2] = pinch_angles(model, rng)[:2]
     closing = min_jerk((t - plan.closing_time_s) / plan.close_s)
     q = q_open[None] + closing[:, None, None] * (q_closed - q_open)[None]
-    # Desired TCP poses: start -> grasp by min-jerk, then stay.
+    # The random start: offset against the approach and to the side, turned. Should the hand leave
+    # the glove camera's view, the same start is tried nearer the grasp (offsets and turn scaled).
     approach = G[:3, 2]
     side = np.cross(approach, rng.normal(size=3))
     side /= np.linalg.norm(side)
-    start_p = G[:3, 3] - plan.lift_m * approach + plan.side_m * rng.uniform(0.3, 1.0) * side
-    turn = rotation_xyz_deg(rng.uniform(-1, 1, 3) * [plan.tilt_deg, plan.tilt_deg, plan.turn_deg])
-    start_R = G[:3, :3] @ turn
+    offset = -plan.lift_m * approach + plan.side_m * rng.uniform(0.3, 1.0) * side
+    turn_deg = rng.uniform(-1, 1, 3) * [plan.tilt_deg, plan.tilt_deg, plan.turn_deg]
+    error = None
+    for scale in START_SCALES:
+        try:
+            return _demonstration(model, hand_camera, setup, G, q, t, G[:3, 3] + scale * offset,
+                                  G[:3, :3] @ rotation_xyz_deg(scale * turn_deg), plan, margin_px)
+        except DesiredTrajectoryError as exc:
+            error = exc
+    raise error
+
+
+#: Scales of the start offset tried in turn when the hand would leave the glove camera's view.
+START_SCALES = (1.0, 0.6, 0.3)
+
+
+def _demonstration(model: HandModel, hand_camera: PinholeCamera, setup: ServoSetup, G: np.ndarray,
+                   q: np.ndarray, t: np.ndarray, start_p: np.ndarray, start_R: np.ndarray,
+                   plan: DemonstrationPlan, margin_px: float) -> Demonstration:
+    """The demonstration from a given start pose (see :func:`make_demonstration`)."""
+    n = t.size
     reach = min_jerk(t / plan.reach_s)
     T = np.tile(np.eye(4), (n, 1, 1))
     T[:, :3, 3] = start_p + reach[:, None] * (G[:3, 3] - start_p)
