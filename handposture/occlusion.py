@@ -27,10 +27,16 @@ Palm
 :func:`infer_occluded` flexes a finger whose tip was not seen from its prediction towards its
 flexion limits until these tests hide the tip; the visibility table orders the fingers (seen ones
 first, nearest first) so that the occluders are placed before the fingers they hide.
+
+Most unseen tips are already hidden at their prediction (the previous frame's inferred flexion):
+:meth:`OcclusionModel.infer` first tests that one candidate on plain floats, test by test with an
+early exit, and accepts it only when some test hides it by a margin (:data:`CLEAR_MARGIN`) far above
+rounding; otherwise all candidates go through the vectorised tests, so the result is the same.
 """
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -125,6 +131,109 @@ def behind_plate(centre_m: np.ndarray, radius_m: float, corners_m: np.ndarray) -
     return np.isfinite(s) & (s > 0) & (s < 1) & inside & (dist_plane > radius_m)
 
 
+#: Margin (metres or radians) by which the plain-float test of the prediction must hide the tip for
+#: the vectorised search to be skipped: rounding differences between the two are ~1e-16.
+CLEAR_MARGIN = 1e-9
+
+
+def _dot(a, b) -> float:
+    return a[0] * b[0] + a[1] * b[1] + a[2] * b[2]
+
+
+def _clear_self(M, J2, alpha: float) -> bool:
+    ux, uy, uz = M[0] - J2[0], M[1] - J2[1], M[2] - J2[2]
+    cos = (ux * M[0] + uy * M[1] + uz * M[2]) / (math.sqrt(ux * ux + uy * uy + uz * uz)
+                                                  * math.sqrt(_dot(M, M)) + 1e-300)
+    return math.acos(min(1.0, max(-1.0, cos))) <= alpha - CLEAR_MARGIN
+
+
+def _clear_cone(c, dc: float, own: float, cn, r_near: float) -> bool:
+    dn = math.sqrt(_dot(cn, cn))
+    if not dc > dn + CLEAR_MARGIN:
+        return False
+    gamma = math.acos(min(1.0, max(-1.0, _dot(c, cn) / (dc * dn + 1e-300))))
+    half = math.asin(min(1.0, max(0.0, r_near / max(dn, 1e-12))))
+    return gamma + own <= half - CLEAR_MARGIN
+
+
+def _clear_dihedron(c, r: float, a, b, rc: float) -> bool:
+    abx, aby, abz = b[0] - a[0], b[1] - a[1], b[2] - a[2]
+    length = max(math.sqrt(abx * abx + aby * aby + abz * abz), 1e-12)
+    u = (abx / length, aby / length, abz / length)
+    a_par, b_par, c_par = _dot(a, u), _dot(b, u), _dot(c, u)
+    P = (a[0] - a_par * u[0], a[1] - a_par * u[1], a[2] - a_par * u[2])
+    D = math.sqrt(_dot(P, P))
+    if not D > rc + CLEAR_MARGIN:
+        return False
+    C = (c[0] - c_par * u[0], c[1] - c_par * u[1], c[2] - c_par * u[2])
+    rho = math.sqrt(_dot(C, C))
+    if not rho - r > D + CLEAR_MARGIN:
+        return False
+    scale = rho / max(D, 1e-12)
+    if not (c_par - r >= min(a_par, b_par) * scale + CLEAR_MARGIN
+            and c_par + r <= max(a_par, b_par) * scale - CLEAR_MARGIN):
+        return False
+    gamma = math.acos(min(1.0, max(-1.0, _dot(C, P) / (rho * D + 1e-300))))
+    beta = math.asin(min(1.0, max(0.0, rc / max(D, 1e-12))))
+    own = math.asin(min(1.0, max(0.0, r / max(rho, 1e-12))))
+    return gamma + own <= beta - CLEAR_MARGIN
+
+
+def _clear_plate(c, r: float, P) -> bool:
+    """Plain-float :func:`behind_plate` of one sphere, True only when clear by the margin."""
+    e1 = (P[1][0] - P[0][0], P[1][1] - P[0][1], P[1][2] - P[0][2])
+    e2 = (P[2][0] - P[0][0], P[2][1] - P[0][1], P[2][2] - P[0][2])
+    n = (e1[1] * e2[2] - e1[2] * e2[1], e1[2] * e2[0] - e1[0] * e2[2], e1[0] * e2[1] - e1[1] * e2[0])
+    norm = math.sqrt(_dot(n, n))
+    if norm == 0.0:
+        return False
+    n = (n[0] / norm, n[1] / norm, n[2] / norm)
+    denom, offset = _dot(c, n), _dot(P[0], n)
+    if not abs(denom - offset) > r + CLEAR_MARGIN or abs(denom) < 1e-300:
+        return False
+    s = offset / denom
+    if not CLEAR_MARGIN < s < 1.0 - CLEAR_MARGIN:
+        return False
+    X = (s * c[0], s * c[1], s * c[2])
+    sign = 0.0
+    for i in range(len(P)):
+        Pi, Pj = P[i], P[(i + 1) % len(P)]
+        E = (Pj[0] - Pi[0], Pj[1] - Pi[1], Pj[2] - Pi[2])
+        m = (n[1] * E[2] - n[2] * E[1], n[2] * E[0] - n[0] * E[2], n[0] * E[1] - n[1] * E[0])
+        side = _dot(X, m) - _dot(Pi, m)
+        if sign == 0.0:
+            sign = 1.0 if side > 0 else -1.0
+        if not side * sign > CLEAR_MARGIN:
+            return False
+    return True
+
+
+def _finger_points_camera(f, q, R, t):
+    """Plain-float :func:`finger_points_hand` of one posture, then ``R p + t``: four 3-tuples."""
+    d0, d1, d2, d3 = (float(v) for v in f.lengths_m)
+    q0, q1, q2 = float(q[0]), float(q[1]), float(q[2])
+    q3 = float(f.coupling) * q2
+    if f.is_thumb:
+        c1, s1 = math.cos(q1), math.sin(q1)
+        a2 = d1 + d2 * math.cos(q2)
+        a3 = a2 + d3 * math.cos(q2 + q3)
+        b2 = d2 * math.sin(q2)
+        b3 = b2 + d3 * math.sin(q2 + q3)
+        local = [(d0, 0.0, 0.0)] + [(d0 + a * c1, a * s1, -b) for a, b in ((d1, 0.0), (a2, b2), (a3, b3))]
+    else:
+        local, x, y, phi = [(d0, 0.0, 0.0)], d0, 0.0, q1
+        for d, dphi in ((d1, 0.0), (d2, q2), (d3, q3)):
+            phi = phi + dphi
+            x, y = x + d * math.cos(phi), y + d * math.sin(phi)
+            local.append((x, y, 0.0))
+    c, s = math.cos(q0), math.sin(q0)
+    out = []
+    for x, y, z in local:
+        h = (c * x + s * z, y, -s * x + c * z)
+        out.append(tuple(R[i][0] * h[0] + R[i][1] * h[1] + R[i][2] * h[2] + t[i] for i in range(3)))
+    return out
+
+
 @dataclass(frozen=True)
 class OcclusionResult:
     """Angles ``(q0, q1, q2)`` of an unseen finger, and whether the model hides its tip there."""
@@ -142,6 +251,7 @@ class OcclusionModel:
         self.steps = int(steps)
         self.tip_r = model.tip_radius_m
         self.cyl_r = model.phalanx_radius_m
+        self.alpha = self_occlusion_angle(self.tip_r, self.cyl_r)
 
     @staticmethod
     def visibility_order(tips_camera_m: np.ndarray, seen: np.ndarray) -> list[int]:
@@ -182,6 +292,37 @@ class OcclusionModel:
         out |= behind_plate(M, self.tip_r, plate_m)
         return out
 
+    def clearly_hidden(self, finger: int, q_rad: np.ndarray, rotation: np.ndarray,
+                       translation_m: np.ndarray, points_camera_m: np.ndarray) -> bool:
+        """Whether :meth:`hidden` hides ``finger``'s tip at ``q_rad`` by more than :data:`CLEAR_MARGIN`.
+
+        The same tests on plain floats, stopping at the first that hides the tip. False means
+        "not clearly hidden" (let the vectorised tests decide).
+        """
+        R = rotation.tolist()
+        t = translation_m.tolist()
+        joints = _finger_points_camera(self.model.fingers[finger], q_rad, R, t)
+        M = joints[3]
+        r, rc = self.tip_r, self.cyl_r
+        if self.alpha > 0.0 and _clear_self(M, joints[2], self.alpha):
+            return True
+        pts = points_camera_m.tolist()
+        z = (R[0][2], R[1][2], R[2][2])
+        w = rc
+        O_i, O_l = pts[1][0], pts[4][0]
+        plate = [tuple(t[j] + 2 * w * z[j] for j in range(3)), tuple(O_i[j] + w * z[j] for j in range(3)),
+                 tuple(O_l[j] - w * z[j] for j in range(3)), tuple(t[j] - 2 * w * z[j] for j in range(3))]
+        if _clear_plate(M, r, plate):
+            return True
+        dc = math.sqrt(_dot(M, M))
+        own = math.asin(min(1.0, max(0.0, r / max(dc, 1e-12))))
+        others = [k for k in range(5) if k != finger]
+        if any(_clear_cone(M, dc, own, pts[k][3], r) for k in others):
+            return True
+        if any(_clear_dihedron(M, r, pts[k][i], pts[k][i + 1], rc) for k in others for i in range(3)):
+            return True
+        return any(_clear_dihedron(M, r, joints[i], joints[i + 1], rc) for i in range(2))
+
     def infer(self, finger: int, predicted_rad: np.ndarray, rotation: np.ndarray, translation_m: np.ndarray,
               points_camera_m: np.ndarray) -> OcclusionResult:
         """Flex ``finger`` from its prediction until its tip is hidden (first step that hides it).
@@ -191,6 +332,8 @@ class OcclusionModel:
         """
         f = self.model.fingers[finger]
         q = np.asarray(predicted_rad, float)
+        if self.clearly_hidden(finger, q, rotation, translation_m, points_camera_m):
+            return OcclusionResult(q.copy(), True, 0.0)
         s = np.linspace(0.0, 1.0, self.steps + 1)
         cand = np.repeat(q[None, :], s.size, axis=0)
         cand[:, 1:] = q[1:] + s[:, None] * (f.upper_rad[1:] - q[1:])

@@ -63,3 +63,29 @@ def test_infer_flexes_until_hidden_behind_the_palm(model):
     assert np.all(res.q_rad[1:] > q[1, 1:])
     order = occ.visibility_order(pts[:, 3], np.array([True, False, True, True, False]))
     assert order[:3] == sorted([0, 2, 3], key=lambda k: np.linalg.norm(pts[k, 3]))
+
+
+def test_plain_float_prediction_test_agrees_with_the_vectorised_tests(model):
+    """clearly_hidden (plain floats, early exit) against hidden() on random hands facing the camera."""
+    from handposture.kinematics import finger_points_hand, hand_points_camera
+    from handposture.sequences import rotation_from_vector
+
+    rng = np.random.default_rng(3)
+    occ = OcclusionModel(model)
+    lo, hi = model.lower_rad, model.upper_rad
+    agree = hidden_count = 0
+    for _ in range(150):
+        R = rotation_from_vector(rng.normal(0.0, 1.2, 3))
+        t = np.array([rng.uniform(-0.05, 0.05), rng.uniform(-0.05, 0.05), rng.uniform(0.3, 0.6)])
+        q = lo + rng.uniform(size=lo.shape) * (hi - lo)
+        pts, _ = hand_points_camera(model, R, t, q)
+        plate = occ.palm_plate(pts, R, t)
+        for k in range(5):
+            joints = finger_points_hand(model.fingers[k], q[k][None]) @ R.T + t
+            ref = bool(occ.hidden(k, joints, pts, plate)[0])
+            fast = occ.clearly_hidden(k, q[k], R, t, pts)
+            assert not (fast and not ref)
+            agree += fast == ref
+            hidden_count += ref
+    assert hidden_count > 50
+    assert agree == 150 * 5
