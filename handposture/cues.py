@@ -207,6 +207,19 @@ class _Blob:
 
 
 # ---------------------------------------------------------------------- detector
+def _components(mask: np.ndarray, connectivity: int):
+    """``cv2.connectedComponentsWithStats`` with 16-bit labels whenever they cannot overflow.
+
+    Same components, stats and centroids; 16-bit labels take OpenCV's sequential path, 2-3 times
+    faster on the tracker's small windows. The most components a ``h x w`` mask can hold is
+    ``ceil(h/2) ceil(w/2)`` (8-connectivity) or ``ceil(h w / 2)`` (4-connectivity, a checkerboard).
+    """
+    h, w = mask.shape[:2]
+    most = ((h + 1) // 2) * ((w + 1) // 2) if connectivity == 8 else (h * w + 1) // 2
+    ltype = cv2.CV_16U if most + 1 <= 65535 else cv2.CV_32S
+    return cv2.connectedComponentsWithStats(mask, connectivity=connectivity, ltype=ltype)
+
+
 class CueDetector:
     """Finds the eight cues in BGR frames, searching small windows near predictions.
 
@@ -265,8 +278,7 @@ class CueDetector:
         bx, by, bw, bh = cv2.boundingRect(mask)
         if bw == 0 or bh == 0:
             return []
-        n, labels, stats, centroids = cv2.connectedComponentsWithStats(mask[by:by + bh, bx:bx + bw],
-                                                                       connectivity=8)
+        n, labels, stats, centroids = _components(mask[by:by + bh, bx:bx + bw], 8)
         if n <= 1:
             return []
         ox, oy = float(offset[0] + bx), float(offset[1] + by)
@@ -360,7 +372,7 @@ class CueDetector:
             for frac in (0.25, 0.45, 0.6, 0.7, 0.8, 0.87):
                 thr = seed_v + frac * (peak - seed_v)
                 m = (vals > thr).astype(np.uint8)
-                nc, _, cs, cc = cv2.connectedComponentsWithStats(m, connectivity=4)
+                nc, _, cs, cc = _components(m, 4)
                 if nc <= 2:
                     continue
                 a = cs[1:, cv2.CC_STAT_AREA]
@@ -394,7 +406,7 @@ class CueDetector:
         largest = 2.5 * expected if expected is not None else 400.0
         for frac in (0.45, 0.6, 0.7, 0.8, 0.87):
             m = (vals > seed_v + frac * (peak - seed_v)).astype(np.uint8)
-            nc, _, cs, cc = cv2.connectedComponentsWithStats(m, connectivity=4)
+            nc, _, cs, cc = _components(m, 4)
             found = []
             for k in range(1, nc):
                 cx, cy, cw, ch, ca = (int(v) for v in cs[k, :5])
@@ -458,7 +470,7 @@ class CueDetector:
                     lim = ox * ox + oy * oy - bu * bu - bv * bv
                     keep &= (2.0 * (ox - bu)) * gx + (2.0 * (oy - bv)) * gy <= lim
                 mask = keep.astype(np.uint8)
-            n, labels, stats, centroids = cv2.connectedComponentsWithStats(mask, connectivity=8)
+            n, labels, stats, centroids = _components(mask, 8)
             if n <= 1:
                 return None
             sy = min(max(cv - y0, 0), labels.shape[0] - 1)

@@ -116,3 +116,24 @@ def test_wrong_colours_clear_error(edit, key):
 def test_default_colours_accepted():
     c = cue_colors(load_hand_model())
     assert np.all(c.tip_tolerance > 3)
+
+
+def test_components_with_16_bit_labels_match_opencv_default():
+    """Same components, stats and centroids as cv2's 32-bit labelling; 32 bits where 16 could overflow."""
+    import cv2
+
+    from handposture.cues import _components
+
+    rng = np.random.default_rng(0)
+    for shape, conn in (((37, 53), 8), ((64, 64), 4), ((5, 200), 8)):
+        mask = (rng.uniform(size=shape) < 0.4).astype(np.uint8) * 255
+        n, labels, stats, centroids = _components(mask, conn)
+        n32, labels32, stats32, centroids32 = cv2.connectedComponentsWithStats(mask, connectivity=conn)
+        assert n == n32 > 10
+        assert labels.dtype == np.uint16
+        assert np.array_equal(labels, labels32) and np.array_equal(stats, stats32)
+        assert np.array_equal(centroids, centroids32)
+    # A checkerboard of 400 x 400 has 80000 4-connected components: labels must stay 32-bit.
+    board = ((np.indices((400, 400)).sum(axis=0) % 2) * 255).astype(np.uint8)
+    n, labels, _, _ = _components(board, 4)
+    assert n == 80001 and labels.dtype == np.int32
