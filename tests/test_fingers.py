@@ -67,3 +67,45 @@ def test_unseen_tips_keep_prediction(model):
     pred = model.rest_rad[1:] + 0.1
     fit = solver.fit(R, t, np.tile([0.0, 0.0, 1.0], (4, 1)), np.zeros(4, bool), pred)
     assert np.allclose(fit.angles_rad, pred) and not fit.fitted.any()
+
+
+def test_plain_float_tail_matches_the_array_version(model):
+    """fit's plain-float tail (seen fingers one by one) against the all-finger array version."""
+    from handposture.kinematics import hand_points_camera
+    from handposture.sequences import rotation_from_vector
+
+    rng = np.random.default_rng(5)
+    solver = FingerSolver(model, rest_weight=1.0)
+    lo, hi = model.lower_rad, model.upper_rad
+    n_reach = 0
+    for trial in range(40):
+        R = rotation_from_vector(rng.normal(0.0, 0.8, 3))
+        t = np.array([rng.uniform(-0.05, 0.05), rng.uniform(-0.05, 0.05), rng.uniform(0.3, 0.6)])
+        q = lo + rng.uniform(size=lo.shape) * (hi - lo)
+        pts, _ = hand_points_camera(model, R, t, q)
+        tips = pts[1:, 3] + rng.normal(0.0, 0.004, (4, 3)) * (trial % 2)  # odd trials: off the reach
+        rays = tips / np.linalg.norm(tips, axis=1, keepdims=True)
+        seen = rng.uniform(size=4) < 0.8
+        pred = None if trial % 3 == 0 else np.clip(q[1:] + rng.normal(0.0, 0.1, (4, 3)), lo[1:], hi[1:])
+        fast = solver.fit(R, t, rays, seen, pred)
+        origin, dirs = -(R.T @ t), np.where(seen[:, None], rays, [0.0, 0.0, 1.0]) @ R
+        q0 = solver.q0_grid if pred is None else np.concatenate(
+            [solver.q0_grid, np.clip(pred[:, :1], solver.lower[:, :1], solver.upper[:, :1])], axis=1)
+        assert solver._tail_plain(origin, dirs, q0, *_grid_score(solver, origin, dirs, q0, pred), seen,
+                                  pred) is not None
+        ref = solver._tail_arrays(origin, dirs, q0, *_grid_score(solver, origin, dirs, q0, pred), seen, pred)
+        assert np.allclose(fast.angles_rad, ref.angles_rad, rtol=0.0, atol=1e-12)
+        assert np.array_equal(fast.reachable, ref.reachable) and np.array_equal(fast.fitted, ref.fitted)
+        assert np.allclose(fast.margin, ref.margin, rtol=0.0, atol=1e-12, equal_nan=True)
+        assert np.allclose(fast.depth_m, ref.depth_m, rtol=0.0, atol=1e-12, equal_nan=True)
+        n_reach += int(ref.reachable.sum())
+    assert 20 < n_reach < 40 * 4
+
+
+def _grid_score(solver, origin, dirs, q0, pred):
+    q, margin, _ = solver.evaluate(origin, dirs, q0)
+    score = margin - solver.rest_weight * ((q0 - solver.rest_q0) / solver.span[:, :1]) ** 2
+    if pred is not None:
+        dq = (q - pred[:, None, :]) / solver.span[:, None, :]
+        score = score - solver.prediction_weight * np.sum(dq * dq, axis=-1)
+    return score, np.argmax(score, axis=1)
