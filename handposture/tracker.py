@@ -317,8 +317,9 @@ class HandTracker:
                 if seen[k]:
                     continue
                 res = self.occlusion.infer(k, q[k], R, t, fingers_cam)
-                q[k] = res.q_rad
-                fingers_cam[k] = finger_points_hand(self.model.fingers[k], q[k]) @ R.T + t
+                if res.flexion_step > 0:  # else the prediction is kept: its points are known
+                    q[k] = res.q_rad
+                    fingers_cam[k] = finger_points_hand(self.model.fingers[k], q[k]) @ R.T + t
                 occluded.append(FINGER_NAMES[k])
                 if not res.hidden:
                     warnings.append(f"{FINGER_NAMES[k]} tip not seen but not hidden by the hand model")
