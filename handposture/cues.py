@@ -207,6 +207,11 @@ class _Blob:
 
 
 # ---------------------------------------------------------------------- detector
+def _all_finite(a) -> bool:
+    """``numpy.all(numpy.isfinite(a))`` for a few numbers, without the NumPy call overhead."""
+    return all(map(math.isfinite, np.asarray(a, float).ravel().tolist()))
+
+
 def _components(mask: np.ndarray, connectivity: int):
     """``cv2.connectedComponentsWithStats`` with 16-bit labels whenever they cannot overflow.
 
@@ -295,7 +300,7 @@ class CueDetector:
         sized = math.isfinite(radius) and radius > 0
         min_area = max(3.0, 0.06 * math.pi * radius * radius) if sized else 3.0
         preds = None
-        if predicted is not None and np.all(np.isfinite(predicted)):
+        if predicted is not None and _all_finite(predicted):
             preds = np.asarray(predicted, float).reshape(-1, 2).tolist()
         win = max(window, 1.0)
         near_scale = max(2.0 * radius, 3.0) if sized else 0.0
@@ -423,11 +428,12 @@ class CueDetector:
         x0, y0 = max(0, x - pad), max(0, y - pad)
         x1, y1 = min(hsv.shape[1], x + w + pad), min(hsv.shape[0], y + h + pad)
         v = hsv[y0:y1, x0:x1, 2]
-        ring = np.concatenate([v[0], v[-1], v[:, 0], v[:, -1]]).astype(float)
+        ring = np.concatenate([v[0], v[-1], v[:, 0], v[:, -1]])
         if ring.size == 0:
             return 0.0
-        dark = np.mean(ring <= 0.5 * (self.colors.white_seed_value + self.colors.glove_value))
-        return float(np.clip((dark - 0.3) / 0.5, 0.0, 1.0))
+        # Fraction of dark ring pixels (the mean of a boolean array); clipped on plain floats.
+        dark = np.count_nonzero(ring <= 0.5 * (self.colors.white_seed_value + self.colors.glove_value))
+        return min(max((dark / ring.size - 0.3) / 0.5, 0.0), 1.0)
 
     def _refine_white(self, hsv: np.ndarray, blob_uv_local: np.ndarray, radius: float,
                       others_local: np.ndarray | None = None) -> np.ndarray | None:
@@ -440,7 +446,7 @@ class CueDetector:
         border; a dot still touching it at the largest size is merged with something bright, and
         None is returned (keep the seed blob).
         """
-        cu, cv = int(round(blob_uv_local[0])), int(round(blob_uv_local[1]))
+        cu, cv = int(round(float(blob_uv_local[0]))), int(round(float(blob_uv_local[1])))
         for factor in (1.6, 2.4, 3.5):
             half = int(np.ceil(factor * radius + 3))
             x0, y0 = max(0, cu - half), max(0, cv - half)
@@ -505,7 +511,7 @@ class CueDetector:
 
     def tip_rect(self, predicted: np.ndarray | None, half: float | None) -> tuple[int, int, int, int]:
         """Search window of a tip: around ``predicted``, or the whole frame."""
-        if half is None or predicted is None or not np.all(np.isfinite(predicted)):
+        if half is None or predicted is None or not _all_finite(predicted):
             return 0, 0, self.width, self.height
         return self._window(predicted, half)
 
@@ -515,7 +521,7 @@ class CueDetector:
 
         ``half`` or ``predicted`` None: the whole frame. ``shared``: see :meth:`window_hsv`.
         """
-        if half is None or predicted is None or not np.all(np.isfinite(predicted)):
+        if half is None or predicted is None or not _all_finite(predicted):
             u0, v0, u1, v1 = 0, 0, self.width, self.height
             predicted, half = None, float(max(self.width, self.height))
         else:
@@ -535,7 +541,7 @@ class CueDetector:
         by ``half``, and a blob's distance score is to the nearest of them.
         """
         if hsv is None:
-            if half is None or predicted is None or not np.all(np.isfinite(predicted)):
+            if half is None or predicted is None or not _all_finite(predicted):
                 u0, v0, u1, v1 = 0, 0, self.width, self.height
                 predicted, half = None, float(max(self.width, self.height))
             else:
@@ -688,7 +694,7 @@ class CueTracker:
         searches = {}
         for k in range(5):
             i = 3 + k
-            if np.all(np.isfinite(pred[i])):
+            if _all_finite(pred[i]):
                 searches[k] = (pred[i], self._half(i))
             elif full_frame or self.lost[i] >= 1000:
                 searches[k] = (None, None)
