@@ -212,6 +212,19 @@ def _all_finite(a) -> bool:
     return all(map(math.isfinite, np.asarray(a, float).ravel().tolist()))
 
 
+def _nanmean_if_finite(values: list[float]) -> float:
+    """``numpy.nanmean(values)`` if any value is finite, else NaN (plain floats; NumPy sums a few
+    numbers in order, so the result is the same to the bit)."""
+    if not any(map(math.isfinite, values)):
+        return math.nan
+    total, n = 0.0, 0
+    for v in values:
+        if v == v:
+            total += v
+            n += 1
+    return total / n
+
+
 def _components(mask: np.ndarray, connectivity: int):
     """``cv2.connectedComponentsWithStats`` with 16-bit labels whenever they cannot overflow.
 
@@ -436,12 +449,12 @@ class CueDetector:
         return min(max((dark / ring.size - 0.3) / 0.5, 0.0), 1.0)
 
     def _refine_white(self, hsv: np.ndarray, blob_uv_local: np.ndarray, radius: float,
-                      others_local: np.ndarray | None = None) -> np.ndarray | None:
+                      others_local: list | None = None) -> np.ndarray | None:
         """Re-grow a palm dot at a local threshold; returns the centroid (local coords) or None.
 
         In a square around the seed, the threshold is ``floor + 0.25 (peak - floor)`` with ``floor``
         the glove's brightness on the square's border, so the whole silhouette of the shaded sphere
-        is kept. Pixels nearer another dot (``others_local``, (n, 2)) than this one are left out,
+        is kept. Pixels nearer another dot (``others_local``, n (u, v) pairs) than this one are left out,
         so a touching neighbour is not grown into. The square grows while the dot touches its
         border; a dot still touching it at the largest size is merged with something bright, and
         None is returned (keep the seed blob).
@@ -556,14 +569,16 @@ class CueDetector:
                             half if half is not None else float(self.width), hsv=hsv, white=True,
                             max_blobs=max(max_blobs, 8))
         org = np.array(origin, float)
-        centres = np.array([b.uv for b in blobs]) - org if blobs else np.zeros((0, 2))
+        ox, oy = float(org[0]), float(org[1])
+        centres = [(float(b.uv[0]) - ox, float(b.uv[1]) - oy) for b in blobs]
         out = []
         for i, b in enumerate(blobs[:max_blobs]):
-            r = radius if np.isfinite(radius) and radius > 0 else np.sqrt(b.area / np.pi)
+            r = radius if math.isfinite(radius) and radius > 0 else math.sqrt(b.area / math.pi)
             local = b.uv - org
-            near = centres[np.arange(len(centres)) != i]
-            near = near[np.sum((near - local) ** 2, axis=1) < (8.0 * r) ** 2]
-            refined = self._refine_white(hsv, local, max(r, np.sqrt(b.area / np.pi)), near)
+            lx, ly = centres[i]
+            lim = (8.0 * r) ** 2
+            near = [c for j, c in enumerate(centres) if j != i and (c[0] - lx) ** 2 + (c[1] - ly) ** 2 < lim]
+            refined = self._refine_white(hsv, local, max(r, math.sqrt(b.area / math.pi)), near)
             uv = b.uv if refined is None else refined + org
             out.append(_Blob(uv, b.area, b.score))
         return out
@@ -627,9 +642,9 @@ class CueTracker:
 
     def _half(self, i: int) -> float:
         d = self.detector
-        r = self.radius[i] if np.isfinite(self.radius[i]) else 8.0
-        base = max(d.window_px, 2.0 * r)
-        return float(min(base * (2.0 ** min(self.lost[i], 8)), d.max_window_px))
+        r = float(self.radius[i])
+        base = max(d.window_px, 2.0 * (r if math.isfinite(r) else 8.0))
+        return float(min(base * (2.0 ** min(int(self.lost[i]), 8)), d.max_window_px))
 
     def update(self, image_bgr: np.ndarray, prediction: CuePrediction | None = None) -> CueSet:
         """Detect the cues of a new frame and update the tracking state."""
@@ -650,7 +665,7 @@ class CueTracker:
         # ---------------- palm dots
         palm_pred = pred[:3]
         have_pred = np.all(np.isfinite(palm_pred), axis=1)
-        r_palm = float(np.nanmean(radius[:3])) if np.any(np.isfinite(radius[:3])) else np.nan
+        r_palm = _nanmean_if_finite(radius[:3].tolist())
         if np.any(have_pred) and np.all(self.lost[:3] < 8):
             # One window around all predicted dots, blobs assigned to the predictions jointly.
             half = max(self._half(i) for i in range(3) if have_pred[i])
