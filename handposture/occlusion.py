@@ -122,8 +122,9 @@ def behind_plate(centre_m: np.ndarray, radius_m: float, corners_m: np.ndarray) -
         s = offset / denom  # ray point s * c on the plane
     X = s[..., None] * c
     # Side of edge i: (e_i x (X - P_i)) . n = (X - P_i) . (n x e_i), all edges in one product.
-    E = np.roll(P, -1, axis=0) - P
-    m = np.cross(n, E)  # (k, 3)
+    E = np.concatenate([P[1:], P[:1]]) - P  # edges P_{i+1} - P_i
+    m = np.stack([n[1] * E[:, 2] - n[2] * E[:, 1], n[2] * E[:, 0] - n[0] * E[:, 2],
+                  n[0] * E[:, 1] - n[1] * E[:, 0]], axis=1)  # n x E_i, (k, 3)
     side = X @ m.T - np.sum(P * m, axis=1)  # (..., k)
     sign = np.sign(side[..., :1])
     inside = np.all(side * sign >= 0, axis=-1)
@@ -234,6 +235,41 @@ def _finger_points_camera(f, q, R, t):
     return out
 
 
+def _clip(x: np.ndarray, lo: float, hi: float) -> np.ndarray:
+    """``numpy.clip`` for floats (the same values, NaN kept) without its Python-level overhead."""
+    return np.minimum(np.maximum(x, lo), hi)
+
+
+def _behind_plate_xyz(cx: np.ndarray, cy: np.ndarray, cz: np.ndarray, radius_m: float,
+                      corners_m: np.ndarray) -> np.ndarray:
+    """:func:`behind_plate` of centres given as coordinate arrays; the plate's normal, offset and
+    edge normals on plain floats (computed as there), the centres' part as arrays."""
+    P = np.asarray(corners_m, float).tolist()
+    e1 = [P[1][j] - P[0][j] for j in range(3)]
+    e2 = [P[2][j] - P[0][j] for j in range(3)]
+    n = np.array([e1[1] * e2[2] - e1[2] * e2[1], e1[2] * e2[0] - e1[0] * e2[2],
+                  e1[0] * e2[1] - e1[1] * e2[0]])
+    n = (n / np.linalg.norm(n)).tolist()
+    offset = P[0][0] * n[0] + P[0][1] * n[1] + P[0][2] * n[2]
+    denom = cx * n[0] + cy * n[1] + cz * n[2]
+    with np.errstate(divide="ignore", invalid="ignore"):
+        s = offset / denom
+    Xx, Xy, Xz = s * cx, s * cy, s * cz
+    inside = None
+    sign = None
+    for i in range(len(P)):
+        Pi, Pj = P[i], P[(i + 1) % len(P)]
+        E = [Pj[j] - Pi[j] for j in range(3)]
+        m = (n[1] * E[2] - n[2] * E[1], n[2] * E[0] - n[0] * E[2], n[0] * E[1] - n[1] * E[0])
+        side = (Xx * m[0] + Xy * m[1] + Xz * m[2]) - (Pi[0] * m[0] + Pi[1] * m[1] + Pi[2] * m[2])
+        if sign is None:
+            sign = np.sign(side)
+        ok = side * sign >= 0
+        inside = ok if inside is None else inside & ok
+    dist_plane = np.abs(denom - offset)
+    return np.isfinite(s) & (s > 0) & (s < 1) & inside & (dist_plane > radius_m)
+
+
 @dataclass(frozen=True)
 class OcclusionResult:
     """Angles ``(q0, q1, q2)`` of an unseen finger, and whether the model hides its tip there."""
@@ -274,22 +310,63 @@ class OcclusionModel:
         """Whether the tip of ``finger`` at candidate joints (K, 4, 3) is hidden by the hand.
 
         ``points_camera_m`` (5, 4, 3) gives the other fingers' current points (row ``finger`` is
-        ignored).
+        ignored). The tests of :func:`self_occluded`, :func:`sphere_in_cone`,
+        :func:`sphere_in_dihedron` and :func:`behind_plate`, with the same operations in the same
+        order, on coordinate arrays (x, y, z apart: sums over a last axis of three are slow in
+        NumPy), and the other fingers' phalanx axes computed once rather than per candidate.
         """
-        M = joints_camera_m[:, 3]
-        out = self_occluded(M, joints_camera_m[:, 2], self.tip_r, self.cyl_r)
+        r, rc = self.tip_r, self.cyl_r
+        J = joints_camera_m.transpose(2, 0, 1)  # (3, K, 4)
+        Mx, My, Mz = J[0, :, 3], J[1, :, 3], J[2, :, 3]
+        norm_M = np.sqrt(Mx * Mx + My * My + Mz * Mz)
+        # Self-occlusion angle.
+        if self.alpha > 0.0:
+            ux, uy, uz = Mx - J[0, :, 2], My - J[1, :, 2], Mz - J[2, :, 2]
+            cos = (ux * Mx + uy * My + uz * Mz) / (np.sqrt(ux * ux + uy * uy + uz * uz) * norm_M + 1e-300)
+            out = np.arccos(_clip(cos, -1.0, 1.0)) <= self.alpha
+        else:
+            out = np.zeros(len(Mx), bool)
         others = [k for k in range(5) if k != finger]
-        Mb = M[:, None, :]
-        # Other tips' cones, all at once: (K, 4).
-        out |= np.any(sphere_in_cone(Mb, self.tip_r, points_camera_m[others, 3], self.tip_r), axis=1)
-        # Phalanges of the other fingers (12) and the own finger's first two (2): (K, 14) at once.
-        K = len(M)
-        a = np.concatenate([np.broadcast_to(points_camera_m[others, :3].reshape(1, -1, 3), (K, 12, 3)),
-                            joints_camera_m[:, :2]], axis=1)
-        b = np.concatenate([np.broadcast_to(points_camera_m[others, 1:].reshape(1, -1, 3), (K, 12, 3)),
-                            joints_camera_m[:, 1:3]], axis=1)
-        out |= np.any(sphere_in_dihedron(Mb, self.tip_r, a, b, self.cyl_r), axis=1)
-        out |= behind_plate(M, self.tip_r, plate_m)
+        Pt = points_camera_m[others].transpose(2, 0, 1)  # (3, 4, 4): xyz, finger, point
+        # Other tips' cones: (K, 4).
+        Tx, Ty, Tz = Pt[0, :, 3], Pt[1, :, 3], Pt[2, :, 3]
+        dn = np.sqrt(Tx * Tx + Ty * Ty + Tz * Tz)
+        dc = norm_M[:, None]
+        cos = (Mx[:, None] * Tx + My[:, None] * Ty + Mz[:, None] * Tz) / (dc * dn + 1e-300)
+        gamma = np.arccos(_clip(cos, -1.0, 1.0))
+        half = np.arcsin(_clip(r / np.maximum(dn, 1e-12), 0.0, 1.0))
+        own = np.arcsin(_clip(r / np.maximum(dc, 1e-12), 0.0, 1.0))
+        out |= np.any((dc > dn) & (gamma + own <= half), axis=1)
+        # Phalanges: the other fingers' 12 (axes once) and the own finger's first two, (K, 14).
+        K = len(Mx)
+        a = np.concatenate([np.broadcast_to(Pt[:, None, :, :3].reshape(3, 1, 12), (3, K, 12)), J[:, :, :2]],
+                           axis=2)
+        b = np.concatenate([np.broadcast_to(Pt[:, None, :, 1:].reshape(3, 1, 12), (3, K, 12)), J[:, :, 1:3]],
+                           axis=2)
+        ax, ay, az = a
+        bx, by, bz = b
+        abx, aby, abz = bx - ax, by - ay, bz - az
+        length = np.maximum(np.sqrt(abx * abx + aby * aby + abz * abz), 1e-12)
+        ux, uy, uz = abx / length, aby / length, abz / length
+        a_par = ax * ux + ay * uy + az * uz
+        b_par = bx * ux + by * uy + bz * uz
+        Px, Py, Pz = ax - a_par * ux, ay - a_par * uy, az - a_par * uz
+        D = np.sqrt(Px * Px + Py * Py + Pz * Pz)
+        cx, cy, cz = Mx[:, None], My[:, None], Mz[:, None]
+        c_par = cx * ux + cy * uy + cz * uz
+        Cx, Cy, Cz = cx - c_par * ux, cy - c_par * uy, cz - c_par * uz
+        rho = np.sqrt(Cx * Cx + Cy * Cy + Cz * Cz)
+        cos = (Cx * Px + Cy * Py + Cz * Pz) / (rho * D + 1e-300)
+        gamma = np.arccos(_clip(cos, -1.0, 1.0))
+        D_safe = np.maximum(D, 1e-12)
+        beta = np.arcsin(_clip(rc / D_safe, 0.0, 1.0))
+        own = np.arcsin(_clip(r / np.maximum(rho, 1e-12), 0.0, 1.0))
+        scale = rho / D_safe
+        lo = np.minimum(a_par, b_par) * scale
+        hi = np.maximum(a_par, b_par) * scale
+        behind = (D > rc) & (gamma + own <= beta) & (rho - r > D)
+        out |= np.any(behind & (c_par - r >= lo) & (c_par + r <= hi), axis=1)
+        out |= _behind_plate_xyz(Mx, My, Mz, r, plate_m)
         return out
 
     def clearly_hidden(self, finger: int, q_rad: np.ndarray, rotation: np.ndarray,

@@ -89,3 +89,36 @@ def test_plain_float_prediction_test_agrees_with_the_vectorised_tests(model):
             hidden_count += ref
     assert hidden_count > 50
     assert agree == 150 * 5
+
+
+def test_candidate_tests_equal_the_public_visibility_tests(model):
+    """hidden() (coordinate arrays) gives what the module's public tests give, candidate by candidate."""
+    from handposture.kinematics import finger_points_hand, hand_points_camera
+    from handposture.sequences import rotation_from_vector
+
+    rng = np.random.default_rng(8)
+    occ = OcclusionModel(model)
+    r, rc = occ.tip_r, occ.cyl_r
+    n_hidden = 0
+    for _ in range(60):
+        R = rotation_from_vector(rng.normal(0.0, 1.2, 3))
+        t = np.array([0.0, 0.0, 0.45]) + rng.normal(0.0, 0.03, 3)
+        q = model.lower_rad + rng.uniform(size=(5, 3)) * (model.upper_rad - model.lower_rad)
+        pts, _ = hand_points_camera(model, R, t, q)
+        k = int(rng.integers(5))
+        cand = q[k] + rng.uniform(-0.3, 0.3, (25, 3))
+        joints = finger_points_hand(model.fingers[k], cand) @ R.T + t
+        plate = occ.palm_plate(pts, R, t)
+        others = [j for j in range(5) if j != k]
+        M = joints[:, 3]
+        ref = self_occluded(M, joints[:, 2], r, rc) | behind_plate(M, r, plate)
+        ref |= np.any(sphere_in_cone(M[:, None], r, pts[others, 3], r), axis=1)
+        for j in others:
+            for i in range(3):
+                ref |= sphere_in_dihedron(M, r, pts[j, i], pts[j, i + 1], rc)
+        for i in range(2):
+            ref |= sphere_in_dihedron(M, r, joints[:, i], joints[:, i + 1], rc)
+        got = occ.hidden(k, joints, pts, plate)
+        assert np.array_equal(got, ref)
+        n_hidden += int(ref.sum())
+    assert 100 < n_hidden < 60 * 25 - 100
