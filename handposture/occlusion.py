@@ -288,6 +288,8 @@ class OcclusionModel:
         self.tip_r = model.tip_radius_m
         self.cyl_r = model.phalanx_radius_m
         self.alpha = self_occlusion_angle(self.tip_r, self.cyl_r)
+        self._fractions = np.linspace(0.0, 1.0, self.steps + 1)
+        self._upper = [f.upper_rad[1:] for f in model.fingers]  # flexion upper limits
 
     @staticmethod
     def visibility_order(tips_camera_m: np.ndarray, seen: np.ndarray) -> list[int]:
@@ -411,9 +413,9 @@ class OcclusionModel:
         q = np.asarray(predicted_rad, float)
         if self.clearly_hidden(finger, q, rotation, translation_m, points_camera_m):
             return OcclusionResult(q.copy(), True, 0.0)
-        s = np.linspace(0.0, 1.0, self.steps + 1)
+        s = self._fractions
         cand = np.repeat(q[None, :], s.size, axis=0)
-        cand[:, 1:] = q[1:] + s[:, None] * (f.upper_rad[1:] - q[1:])
+        cand[:, 1:] = q[1:] + s[:, None] * (self._upper[finger] - q[1:])
         joints = finger_points_hand(f, cand) @ rotation.T + translation_m
         plate = self.palm_plate(points_camera_m, rotation, translation_m)
         hid = self.hidden(finger, joints, points_camera_m, plate)
