@@ -148,6 +148,9 @@ class HandTracker:
         self.lower_rad, self.upper_rad = model.lower_rad, model.upper_rad
         self.rest_rad = model.rest_rad
         self.fk = HandPointsFK(model)
+        #: Sphere radius of each cue, markers then tips (m).
+        self._cue_radius_m = np.concatenate([np.full(3, model.marker_radius_m),
+                                             np.full(5, model.tip_radius_m)])
         self.reset()
 
     def reset(self) -> None:
@@ -164,13 +167,12 @@ class HandTracker:
         if pred is None:
             return None, None
         fingers, markers = self.fk(pred.wrist.rotation, pred.wrist.translation_m,
-                                   np.clip(pred.angles_rad, self.lower_rad, self.upper_rad))
+                                   np.minimum(np.maximum(pred.angles_rad, self.lower_rad), self.upper_rad))
         pts = np.concatenate([markers, fingers[:, 3]])
         if np.any(pts[:, 2] <= 0.01):
             return pred, None
         uv = self.camera.project(pts)
-        r = np.concatenate([np.full(3, self.model.marker_radius_m), np.full(5, self.model.tip_radius_m)])
-        return pred, CuePrediction(uv, self.camera.fx * r / pts[:, 2])
+        return pred, CuePrediction(uv, self.camera.fx * self._cue_radius_m / pts[:, 2])
 
     def _pose_score(self, pose: WristPose, cues: CueSet, full: bool = True) -> float:
         """How badly the seen tips fit a wrist pose (lower is better).
@@ -275,7 +277,7 @@ class HandTracker:
                 sols = palm_pose_solutions(self.camera, self.model.markers_hand_m, cues.palm_uv_px,
                                            previous=pred.wrist)
                 wrist = sols[choose_solution(sols, previous_rotation=pred.wrist.rotation)].pose
-                q_pred = np.clip(pred.angles_rad, self.lower_rad, self.upper_rad)
+                q_pred = np.minimum(np.maximum(pred.angles_rad, self.lower_rad), self.upper_rad)
                 self.since_acquired += 1
                 if self.since_acquired < CONFIRM_FRAMES or self.unreachable_frames >= REACQUIRE_FRAMES:
                     # Keep the other labellings and mirror solutions alive for a few frames after
