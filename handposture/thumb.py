@@ -158,26 +158,37 @@ def _polish(finger: FingerModel, p: np.ndarray, q: np.ndarray, iterations: int =
 
 
 def _project_nearest(finger: FingerModel, p: np.ndarray, q: np.ndarray, iterations: int) -> np.ndarray:
-    """``handposture.ik._project_nearest`` of the thumb, the pose and its forward-difference
-    neighbours in one :func:`_tips` call."""
+    """``handposture.ik._project_nearest`` of the thumb, with the same iterates.
+
+    A pose and its forward-difference neighbours come from one :func:`_tips` call, made at the
+    step's candidate ``q_new``: where the step is kept they are the next iteration's pose and
+    neighbours, elsewhere those of the current iteration are kept, so each iteration evaluates
+    the kinematics once instead of five times.
+    """
     lo, hi = finger.lower_rad, finger.upper_rad
+    lo_tol, hi_tol = lo + 1e-12, hi - 1e-12
     h = 1e-6
     offsets = np.concatenate([[np.zeros(3)], h * _EYE])[:, None, :]
+    tips = _tips(finger, q[None] + offsets)  # (4, n, 3): pose, then +h along q0, q1, q2
+    dist = np.linalg.norm(tips[0] - p, axis=-1)
     for _ in range(iterations):
-        tips = _tips(finger, q[None] + offsets)
         tip = tips[0]
         r = tip - p
         J = np.stack([(tips[1 + k] - tip) / h for k in range(3)], axis=-1)  # (n, 3, 3)
         grad = np.einsum("nij,ni->nj", J, r)
-        active = ((q <= lo + 1e-12) & (grad > 0)) | ((q >= hi - 1e-12) & (grad < 0))
+        active = ((q <= lo_tol) & (grad > 0)) | ((q >= hi_tol) & (grad < 0))
         Jf = J * (~active)[:, None, :]
         H = np.einsum("nij,nik->njk", Jf, Jf) + 1e-9 * _EYE
         step = -np.linalg.solve(H, np.einsum("nij,ni->nj", Jf, r)[..., None])[..., 0]
-        q_new = np.clip(q + step, lo, hi)
-        better = np.linalg.norm(_tips(finger, q_new) - p, axis=-1) < np.linalg.norm(r, axis=-1)
+        q_new = np.minimum(np.maximum(q + step, lo), hi)
+        tips_new = _tips(finger, q_new[None] + offsets)
+        dist_new = np.linalg.norm(tips_new[0] - p, axis=-1)
+        better = dist_new < dist
         q = np.where(better[:, None], q_new, q)
         if not np.any(better):
             break
+        tips = np.where(better[None, :, None], tips_new, tips)
+        dist = np.where(better, dist_new, dist)
     return q
 
 
@@ -212,7 +223,9 @@ def thumb_ik_samples(finger: FingerModel, tip_hand_m: np.ndarray, q_hint_rad: np
     q2 = np.concatenate([np.arccos(u), -np.arccos(u)], axis=1)
     valid = np.concatenate([valid_u, valid_u], axis=1)
     targets = np.repeat(pf[:, None, :], 8, axis=1)
-    q_all = _polish(finger, targets, _thumb_angles_from_q2(finger, targets, q2))
+    q_all = _thumb_angles_from_q2(finger, targets, q2)
+    # Only valid roots are ever used (each root is polished on its own): polish those.
+    q_all[valid] = _polish(finger, targets[valid], q_all[valid])
     err = np.linalg.norm(_tips(finger, q_all) - pf[:, None, :], axis=-1)
     valid &= err <= 1e-6
     excess = _excess(q_all, lo, hi)
