@@ -30,15 +30,12 @@ rotation vector's wrap-around.
 
 from __future__ import annotations
 
+import math
+
 import cv2
 import numpy as np
 
 from .posture import HandPosture, WristPose
-
-
-def _alpha(cutoff_hz: np.ndarray, dt_s: float) -> np.ndarray:
-    tau = 1.0 / (2.0 * np.pi * cutoff_hz)
-    return 1.0 / (1.0 + tau / dt_s)
 
 
 class OneEuroFilter:
@@ -54,6 +51,7 @@ class OneEuroFilter:
         self.min_cutoff = np.asarray(min_cutoff_hz, float)
         self.beta = np.asarray(beta, float)
         self.d_cutoff = np.asarray(derivative_cutoff_hz, float)
+        self._lists = None
         self.x = None
         self.dx = None
         self.t = None
@@ -61,16 +59,32 @@ class OneEuroFilter:
     def reset(self) -> None:
         self.x = self.dx = self.t = None
 
+    def _params(self, n: int) -> tuple[list[float], list[float], list[float]]:
+        """The three parameters broadcast to ``n`` components, as lists (cached)."""
+        if self._lists is None or len(self._lists[0]) != n:
+            self._lists = tuple(np.broadcast_to(v, (n,)).astype(float).tolist()
+                                for v in (self.min_cutoff, self.beta, self.d_cutoff))
+        return self._lists
+
     def __call__(self, x: np.ndarray, t_s: float) -> np.ndarray:
         x = np.asarray(x, float)
         if self.x is None or t_s <= self.t:
             self.x, self.dx, self.t = x.copy(), np.zeros_like(x), t_s
             return x.copy()
         dt = t_s - self.t
-        dx_raw = (x - self.x) / dt
-        self.dx = self.dx + _alpha(self.d_cutoff, dt) * (dx_raw - self.dx)
-        cutoff = self.min_cutoff + self.beta * np.abs(self.dx)
-        self.x = self.x + _alpha(cutoff, dt) * (x - self.x)
+        # The same operations per component as on arrays, on plain floats (a few components).
+        two_pi = 2.0 * math.pi
+        xs, xf, dxf = x.ravel().tolist(), self.x.ravel().tolist(), self.dx.ravel().tolist()
+        mins, betas, dcs = self._params(len(xs))
+        new_x, new_dx = [], []
+        for xi, xp, dxp, fmin, beta, fd in zip(xs, xf, dxf, mins, betas, dcs, strict=True):
+            dx_raw = (xi - xp) / dt
+            dx = dxp + (1.0 / (1.0 + (1.0 / (two_pi * fd)) / dt)) * (dx_raw - dxp)
+            cutoff = fmin + beta * abs(dx)
+            new_x.append(xp + (1.0 / (1.0 + (1.0 / (two_pi * cutoff)) / dt)) * (xi - xp))
+            new_dx.append(dx)
+        self.x = np.array(new_x).reshape(x.shape)
+        self.dx = np.array(new_dx).reshape(x.shape)
         self.t = t_s
         return self.x.copy()
 
