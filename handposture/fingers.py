@@ -111,6 +111,8 @@ class FingerSolver:
             self.tables.append((norm[::-1].copy(), q2[::-1].copy()))
         self.r_min = np.array([t[0][0] for t in self.tables])[:, None]
         self.r_max = np.array([t[0][-1] for t in self.tables])[:, None]
+        self._r_span = self.r_max - self.r_min
+        self._q1_limits = (lo[:, 1:2], hi[:, 1:2], self.span[:, 1:2])  # (4, 1) each
         L = np.array([f.lengths_m for f in self.fingers])
         self._d123 = (L[:, 1], L[:, 2], L[:, 3])
         # Plain-float copies of the per-finger constants for :meth:`_tail_plain`.
@@ -149,11 +151,13 @@ class FingerSolver:
             q2 = np.clip(q2 - step, lo, hi)
         return q2
 
-    def _chain(self, q2: np.ndarray):
-        """``S(q2)`` and its derivative for each finger row; q2 shape (4, ...)."""
+    def _chain(self, q2: np.ndarray, derivative: bool = True):
+        """``S(q2)`` and (unless ``derivative`` is False: None) its derivative per finger row; q2 (4, ...)."""
         d1, d2, d3 = (d.reshape((4,) + (1,) * (q2.ndim - 1)) for d in self._d123)
         k = 1.0 + 2.0 / 3.0
         c2, s2, c3, s3 = np.cos(q2), np.sin(q2), np.cos(k * q2), np.sin(k * q2)
+        if not derivative:
+            return d1 + d2 * c2 + d3 * c3, d2 * s2 + d3 * s3, None, None
         return d1 + d2 * c2 + d3 * c3, d2 * s2 + d3 * s3, -d2 * s2 - k * d3 * s3, d2 * c2 + k * d3 * c3
 
     def evaluate(self, origin_hand: np.ndarray, dirs_hand: np.ndarray, q0: np.ndarray):
@@ -174,13 +178,13 @@ class FingerSolver:
         a, b = x - self.d0, py
         r = np.hypot(a, b)
         q2 = self._q2_from_distance(r)
-        sx, sy, _, _ = self._chain(q2)
+        sx, sy, _, _ = self._chain(q2, derivative=False)
         q1 = np.arctan2(b, a) - np.arctan2(sy, sx)
         q1 = (q1 + np.pi) % (2 * np.pi) - np.pi
-        lo, hi, span = self.lower[:, None, :], self.upper[:, None, :], self.span[:, None, :]
+        lo1, hi1, span1 = self._q1_limits
         r_min, r_max = self.r_min, self.r_max
-        m1 = np.minimum(q1 - lo[..., 1], hi[..., 1] - q1) / span[..., 1]
-        m2 = np.minimum(r - r_min, r_max - r) / (r_max - r_min) * 0.5
+        m1 = np.minimum(q1 - lo1, hi1 - q1) / span1
+        m2 = np.minimum(r - r_min, r_max - r) / self._r_span * 0.5
         margin = np.minimum(m1, m2)
         margin = np.where(np.isfinite(lam) & (lam > 0), margin, -10.0)
         q = np.stack([q0, q1, q2], axis=-1)
@@ -263,7 +267,7 @@ class FingerSolver:
         b = P[:, 1]
         r = np.hypot(a, b)
         q2 = self._newton_q2(qk[:, 0, 2:3], r[:, None])[:, 0]
-        sx, sy, _, _ = self._chain(q2[:, None])
+        sx, sy, _, _ = self._chain(q2[:, None], derivative=False)
         q1 = np.arctan2(b, a) - np.arctan2(sy[:, 0], sx[:, 0])
         q1 = (q1 + np.pi) % (2 * np.pi) - np.pi
         q_exact = np.stack([q0_best, q1, q2], axis=-1)
