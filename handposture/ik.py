@@ -292,7 +292,8 @@ def thumb_ik_solutions(finger: FingerModel, tip_hand_m: np.ndarray) -> tuple[np.
     -------
     q_rad, valid:
         Shapes (..., 8, 3) and (..., 8): up to four real roots ``u`` of the quartic, each with
-        ``q2 = ±acos(u)``; ``valid`` marks real roots with ``|u| <= 1``.
+        ``q2 = ±acos(u)``, polished on the 3D residual; ``valid`` marks real roots with
+        ``|u| <= 1`` (the other rows are not solutions).
     """
     if not finger.is_thumb:
         raise KinematicsError("thumb_ik_solutions is for the thumb")
@@ -328,63 +329,43 @@ def thumb_ik_solutions(finger: FingerModel, tip_hand_m: np.ndarray) -> tuple[np.
     q2 = np.concatenate([np.arccos(u), -np.arccos(u)], axis=1)  # (n, 8)
     valid = np.concatenate([valid_u, valid_u], axis=1)
     targets = np.repeat(pf[:, None, :], 8, axis=1)
-    q = _polish(finger, targets, _thumb_angles_from_q2(finger, targets, q2))
+    q = _thumb_angles_from_q2(finger, targets, q2)
+    # Each root is polished on its own: only the valid ones (the others are never used).
+    q[valid] = _thumb_polish(finger, targets[valid], q[valid])
     return q.reshape(shape + (8, 3)), valid.reshape(shape + (8,))
-
-
-def _tip_jacobian(finger: FingerModel, q: np.ndarray, h: float = 1e-6) -> np.ndarray:
-    """Central-difference Jacobian of the tip (..., 3) with respect to (q0, q1, q2): (..., 3, 3)."""
-    eye = np.eye(3)
-    cols = [(finger_points_hand(finger, q + h * eye[k])[..., 3, :]
-             - finger_points_hand(finger, q - h * eye[k])[..., 3, :]) / (2 * h) for k in range(3)]
-    return np.stack(cols, axis=-1)
-
-
-def _polish(finger: FingerModel, p: np.ndarray, q: np.ndarray, iterations: int = 3) -> np.ndarray:
-    """A few damped Newton steps on ``FK(q) - p`` (3 equations, 3 unknowns), kept when they help."""
-    for _ in range(iterations):
-        r = finger_points_hand(finger, q)[..., 3, :] - p
-        J = _tip_jacobian(finger, q)
-        JT = np.swapaxes(J, -1, -2)
-        step = -np.linalg.solve(JT @ J + 1e-12 * np.eye(3), (JT @ r[..., None]))[..., 0]
-        q_new = q + step
-        better = (np.linalg.norm(finger_points_hand(finger, q_new)[..., 3, :] - p, axis=-1)
-                  < np.linalg.norm(r, axis=-1))
-        q = np.where(better[..., None], q_new, q)
-    return q
 
 
 def thumb_ik(finger: FingerModel, tip_hand_m: np.ndarray, q_hint_rad: np.ndarray | None = None,
              refine_iterations: int = 30) -> IKResult:
     """Thumb inverse kinematics (closed form, ``q3 = q2``) from tips in the hand frame (..., 3).
 
-    Among the closed-form solutions that reproduce the tip and lie within the limits, the one
-    nearest ``q_hint_rad`` (default: the rest posture) is returned. When none does, the nearest
-    reachable configuration is found by a box-projected Gauss-Newton descent started from the best
-    clipped solution, and reported as unreachable with its distance.
+    Among the closed-form solutions (:func:`thumb_ik_solutions`) that reproduce the tip and lie
+    within the limits, the one nearest ``q_hint_rad`` (default: the rest posture) is returned. When
+    none does, the nearest reachable configuration is found by a box-projected Gauss-Newton descent
+    started from the best clipped solution, and reported as unreachable with its distance.
     """
     p = np.asarray(tip_hand_m, dtype=float)
     if p.shape[-1:] != (3,):
         raise KinematicsError(f"tip_hand_m must have shape (..., 3), got {p.shape}")
+    if not finger.is_thumb:
+        raise KinematicsError("thumb_ik is for the thumb")
     shape = p.shape[:-1]
     pf = p.reshape(-1, 3)
+    if q_hint_rad is None:
+        q_hint_rad = finger.rest_rad
     lo, hi = finger.lower_rad, finger.upper_rad
-    q_all, valid = thumb_ik_solutions(finger, pf)  # (n, 8, 3)
-    tips = finger_points_hand(finger, q_all)[..., 3, :]
-    err = np.linalg.norm(tips - pf[:, None, :], axis=-1)
+    q_all, valid = thumb_ik_solutions(finger, pf)  # (n, 8, 3), (n, 8)
+    n = pf.shape[0]
+    err = np.linalg.norm(_thumb_tips(finger, q_all) - pf[:, None, :], axis=-1)
     valid &= err <= 1e-6
-    excess = _excess(q_all, lo, hi)  # (n, 8, 3)
-    # Roots at a bound (q2 = 0 is a double root of the quartic and a singularity of the thumb, where
-    # the q0 and q2 axes move the tip alike) come out up to ~1e-7 rad past it: accept, then clip.
+    excess = _excess(q_all, lo, hi)
     inside = valid & np.all(excess <= 1e-6, axis=-1)
-    hint = finger.rest_rad if q_hint_rad is None else np.asarray(q_hint_rad, dtype=float)
-    hint = np.broadcast_to(hint, shape + (3,)).reshape(-1, 3)
+    hint = np.broadcast_to(np.asarray(q_hint_rad, dtype=float), shape + (3,)).reshape(n, 3)
     dist_hint = np.linalg.norm(q_all - hint[:, None, :], axis=-1)
     score = np.where(inside, dist_hint, np.inf)
     best = np.argmin(score, axis=1)
-    rows = np.arange(pf.shape[0])
+    rows = np.arange(n)
     reachable = np.isfinite(score[rows, best])
-    # For targets with no solution inside the limits: least limit excess among valid roots.
     score_out = np.where(valid, excess.sum(-1), np.inf)
     best_out = np.argmin(score_out, axis=1)
     has_valid = np.isfinite(score_out[rows, best_out])
@@ -394,35 +375,81 @@ def thumb_ik(finger: FingerModel, tip_hand_m: np.ndarray, q_hint_rad: np.ndarray
     q = np.clip(q, lo, hi)
     if np.any(~reachable):
         sub = ~reachable
-        q[sub] = _project_nearest(finger, pf[sub], q[sub], refine_iterations)
-    tip = finger_points_hand(finger, q)[..., 3, :]
-    distance = np.linalg.norm(tip - pf, axis=-1)
+        q[sub] = _thumb_project_nearest(finger, pf[sub], q[sub], refine_iterations)
+    distance = np.linalg.norm(_thumb_tips(finger, q) - pf, axis=-1)
     reachable &= distance <= REACH_TOL_M
     distance = np.where(reachable, 0.0, distance)
     return IKResult(q.reshape(shape + (3,)), reachable.reshape(shape), distance.reshape(shape),
                     limit_excess.reshape(shape + (3,)))
 
 
-def _project_nearest(finger: FingerModel, p: np.ndarray, q: np.ndarray, iterations: int) -> np.ndarray:
-    """Box-constrained Gauss-Newton towards the tip nearest ``p`` (n, 3), from ``q`` (n, 3)."""
-    lo, hi = finger.lower_rad, finger.upper_rad
-    h = 1e-6
-    eye = np.eye(3)
+def _thumb_tips(finger: FingerModel, q: np.ndarray) -> np.ndarray:
+    """Thumb tips (..., 3) of angles (..., 3): the tip row of ``finger_points_hand``, same operations.
+
+    Only the tip is computed, so the search along the line of sight can evaluate a pose and its
+    finite-difference neighbours in one call.
+    """
+    d0, d1, d2, d3 = finger.lengths_m
+    q1, q2 = q[..., 1], q[..., 2]
+    q3 = finger.coupling * q2
+    a3 = (d1 + d2 * np.cos(q2)) + d3 * np.cos(q2 + q3)
+    b3 = d2 * np.sin(q2) + d3 * np.sin(q2 + q3)
+    x, y, z = d0 + a3 * np.cos(q1), a3 * np.sin(q1), -b3
+    q0 = q[..., 0]
+    c, s = np.cos(q0), np.sin(q0)
+    return np.stack([c * x + s * z, y, -s * x + c * z], axis=-1)
+
+
+_EYE = np.eye(3)
+
+
+def _thumb_polish(finger: FingerModel, p: np.ndarray, q: np.ndarray, iterations: int = 3, h: float = 1e-6
+            ) -> np.ndarray:
+    """A few damped Newton steps on ``tip(q) - p`` (3 equations, 3 unknowns), kept when they help;
+    the pose and its six central-difference neighbours in one :func:`_thumb_tips` call."""
+    offsets = np.concatenate([[np.zeros(3)], h * _EYE, -h * _EYE]).reshape((7,) + (1,) * (q.ndim - 1) + (3,))
     for _ in range(iterations):
-        tip = finger_points_hand(finger, q)[..., 3, :]
+        tips = _thumb_tips(finger, q[None] + offsets)
+        r = tips[0] - p
+        J = np.stack([(tips[1 + k] - tips[4 + k]) / (2 * h) for k in range(3)], axis=-1)
+        JT = np.swapaxes(J, -1, -2)
+        step = -np.linalg.solve(JT @ J + 1e-12 * _EYE, (JT @ r[..., None]))[..., 0]
+        q_new = q + step
+        better = np.linalg.norm(_thumb_tips(finger, q_new) - p, axis=-1) < np.linalg.norm(r, axis=-1)
+        q = np.where(better[..., None], q_new, q)
+    return q
+
+
+def _thumb_project_nearest(finger: FingerModel, p: np.ndarray, q: np.ndarray, iterations: int) -> np.ndarray:
+    """Box-constrained Gauss-Newton towards the tip nearest ``p`` (n, 3), from ``q`` (n, 3).
+
+    A pose and its forward-difference neighbours come from one :func:`_thumb_tips` call, made at the
+    step's candidate ``q_new``: where the step is kept they are the next iteration's pose and
+    neighbours, elsewhere those of the current iteration are kept, so each iteration evaluates
+    the kinematics once instead of five times.
+    """
+    lo, hi = finger.lower_rad, finger.upper_rad
+    lo_tol, hi_tol = lo + 1e-12, hi - 1e-12
+    h = 1e-6
+    offsets = np.concatenate([[np.zeros(3)], h * _EYE])[:, None, :]
+    tips = _thumb_tips(finger, q[None] + offsets)  # (4, n, 3): pose, then +h along q0, q1, q2
+    dist = np.linalg.norm(tips[0] - p, axis=-1)
+    for _ in range(iterations):
+        tip = tips[0]
         r = tip - p
-        J = np.stack([(finger_points_hand(finger, q + h * eye[k])[..., 3, :] - tip) / h
-                      for k in range(3)], axis=-1)  # (n, 3, 3)
-        # Free joints: not at a bound with the gradient pushing outwards.
+        J = np.stack([(tips[1 + k] - tip) / h for k in range(3)], axis=-1)  # (n, 3, 3)
         grad = np.einsum("nij,ni->nj", J, r)
-        active = ((q <= lo + 1e-12) & (grad > 0)) | ((q >= hi - 1e-12) & (grad < 0))
+        active = ((q <= lo_tol) & (grad > 0)) | ((q >= hi_tol) & (grad < 0))
         Jf = J * (~active)[:, None, :]
-        H = np.einsum("nij,nik->njk", Jf, Jf) + 1e-9 * eye
+        H = np.einsum("nij,nik->njk", Jf, Jf) + 1e-9 * _EYE
         step = -np.linalg.solve(H, np.einsum("nij,ni->nj", Jf, r)[..., None])[..., 0]
-        q_new = np.clip(q + step, lo, hi)
-        better = np.linalg.norm(finger_points_hand(finger, q_new)[..., 3, :] - p, axis=-1) \
-            < np.linalg.norm(r, axis=-1)
+        q_new = np.minimum(np.maximum(q + step, lo), hi)
+        tips_new = _thumb_tips(finger, q_new[None] + offsets)
+        dist_new = np.linalg.norm(tips_new[0] - p, axis=-1)
+        better = dist_new < dist
         q = np.where(better[:, None], q_new, q)
         if not np.any(better):
             break
+        tips = np.where(better[None, :, None], tips_new, tips)
+        dist = np.where(better, dist_new, dist)
     return q

@@ -18,9 +18,8 @@ distance). A reachable result lies on the line of sight, so it reprojects onto t
 Per frame the thumb is one point: its closed-form IK (the quartic in ``u = cos q2`` of
 :mod:`handposture.ik`, then ``q1``, ``q0``, then two Newton steps on the tip with the analytic
 Jacobian) runs on plain floats (:func:`thumb_ik_point`); the vectorised
-:func:`handposture.ik.thumb_ik`, as :func:`thumb_ik_samples` (the same steps, the tip's
-finite-difference neighbours evaluated together), serves the search along the line of sight when
-that point is out of reach.
+:func:`handposture.ik.thumb_ik` serves the search along the line of sight when that point is out
+of reach.
 """
 
 from __future__ import annotations
@@ -30,7 +29,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .ik import REACH_TOL_M, IKResult, _excess, _thumb_angles_from_q2
+from .ik import REACH_TOL_M, thumb_ik
 from .model import FingerModel, HandModel
 
 
@@ -120,138 +119,6 @@ def thumb_ik_point(finger: FingerModel, tip_hand_m, q_hint_rad) -> np.ndarray | 
     return None if best is None else np.array(best)
 
 
-def _tips(finger: FingerModel, q: np.ndarray) -> np.ndarray:
-    """Thumb tips (..., 3) of angles (..., 3): the tip row of ``finger_points_hand``, same operations.
-
-    Only the tip is computed, so the search along the line of sight can evaluate a pose and its
-    finite-difference neighbours in one call.
-    """
-    d0, d1, d2, d3 = finger.lengths_m
-    q1, q2 = q[..., 1], q[..., 2]
-    q3 = finger.coupling * q2
-    a3 = (d1 + d2 * np.cos(q2)) + d3 * np.cos(q2 + q3)
-    b3 = d2 * np.sin(q2) + d3 * np.sin(q2 + q3)
-    x, y, z = d0 + a3 * np.cos(q1), a3 * np.sin(q1), -b3
-    q0 = q[..., 0]
-    c, s = np.cos(q0), np.sin(q0)
-    return np.stack([c * x + s * z, y, -s * x + c * z], axis=-1)
-
-
-_EYE = np.eye(3)
-
-
-def _polish(finger: FingerModel, p: np.ndarray, q: np.ndarray, iterations: int = 3, h: float = 1e-6
-            ) -> np.ndarray:
-    """``handposture.ik._polish`` of the thumb: the pose and its six central-difference neighbours
-    in one :func:`_tips` call."""
-    offsets = np.concatenate([[np.zeros(3)], h * _EYE, -h * _EYE]).reshape((7,) + (1,) * (q.ndim - 1) + (3,))
-    for _ in range(iterations):
-        tips = _tips(finger, q[None] + offsets)
-        r = tips[0] - p
-        J = np.stack([(tips[1 + k] - tips[4 + k]) / (2 * h) for k in range(3)], axis=-1)
-        JT = np.swapaxes(J, -1, -2)
-        step = -np.linalg.solve(JT @ J + 1e-12 * _EYE, (JT @ r[..., None]))[..., 0]
-        q_new = q + step
-        better = np.linalg.norm(_tips(finger, q_new) - p, axis=-1) < np.linalg.norm(r, axis=-1)
-        q = np.where(better[..., None], q_new, q)
-    return q
-
-
-def _project_nearest(finger: FingerModel, p: np.ndarray, q: np.ndarray, iterations: int) -> np.ndarray:
-    """``handposture.ik._project_nearest`` of the thumb, with the same iterates.
-
-    A pose and its forward-difference neighbours come from one :func:`_tips` call, made at the
-    step's candidate ``q_new``: where the step is kept they are the next iteration's pose and
-    neighbours, elsewhere those of the current iteration are kept, so each iteration evaluates
-    the kinematics once instead of five times.
-    """
-    lo, hi = finger.lower_rad, finger.upper_rad
-    lo_tol, hi_tol = lo + 1e-12, hi - 1e-12
-    h = 1e-6
-    offsets = np.concatenate([[np.zeros(3)], h * _EYE])[:, None, :]
-    tips = _tips(finger, q[None] + offsets)  # (4, n, 3): pose, then +h along q0, q1, q2
-    dist = np.linalg.norm(tips[0] - p, axis=-1)
-    for _ in range(iterations):
-        tip = tips[0]
-        r = tip - p
-        J = np.stack([(tips[1 + k] - tip) / h for k in range(3)], axis=-1)  # (n, 3, 3)
-        grad = np.einsum("nij,ni->nj", J, r)
-        active = ((q <= lo_tol) & (grad > 0)) | ((q >= hi_tol) & (grad < 0))
-        Jf = J * (~active)[:, None, :]
-        H = np.einsum("nij,nik->njk", Jf, Jf) + 1e-9 * _EYE
-        step = -np.linalg.solve(H, np.einsum("nij,ni->nj", Jf, r)[..., None])[..., 0]
-        q_new = np.minimum(np.maximum(q + step, lo), hi)
-        tips_new = _tips(finger, q_new[None] + offsets)
-        dist_new = np.linalg.norm(tips_new[0] - p, axis=-1)
-        better = dist_new < dist
-        q = np.where(better[:, None], q_new, q)
-        if not np.any(better):
-            break
-        tips = np.where(better[None, :, None], tips_new, tips)
-        dist = np.where(better, dist_new, dist)
-    return q
-
-
-def thumb_ik_samples(finger: FingerModel, tip_hand_m: np.ndarray, q_hint_rad: np.ndarray,
-                     refine_iterations: int = 30) -> IKResult:
-    """:func:`handposture.ik.thumb_ik` of tips (n, 3), with the thumb-only kinematics of this module.
-
-    The same steps (closed-form roots of the quartic, polish, choice nearest the hint within the
-    limits, box-constrained descent for the unreachable) and the same operations on the tip; only
-    the finite-difference neighbours are evaluated together, about 2.5 times faster.
-    """
-    pf = np.asarray(tip_hand_m, dtype=float)
-    lo, hi = finger.lower_rad, finger.upper_rad
-    d0, d1, d2, d3 = finger.lengths_m
-    a2, a1, a0 = 2 * d3, d2, d1 - d3
-    r2, r1, r0 = 4 * d1 * d3, 2 * (d1 * d2 + d2 * d3), d1**2 + d2**2 + d3**2 - 2 * d1 * d3
-    P2 = np.sum(pf * pf, axis=-1)
-    w2 = np.full(P2.shape, -r2 / (2 * d0))
-    w1 = np.full(P2.shape, -r1 / (2 * d0))
-    w0 = (P2 - d0**2 - r0) / (2 * d0)
-    coeffs = np.stack([a2 * a2 - w2 * w2, 2 * a2 * a1 - 2 * w2 * w1,
-                       a1 * a1 + 2 * a2 * a0 - (w1 * w1 + 2 * w2 * w0), 2 * a1 * a0 - 2 * w1 * w0,
-                       a0 * a0 - w0 * w0 - pf[:, 1] ** 2], axis=-1)
-    n = coeffs.shape[0]
-    companion = np.zeros((n, 4, 4))
-    companion[:, 0, :] = -coeffs[:, 1:] / coeffs[:, :1]
-    companion[:, 1, 0] = companion[:, 2, 1] = companion[:, 3, 2] = 1.0
-    roots = np.linalg.eigvals(companion)
-    real = np.abs(roots.imag) <= 1e-5 * np.maximum(1.0, np.abs(roots.real))
-    u = np.clip(roots.real, -1.0, 1.0)
-    valid_u = real & (np.abs(roots.real) <= 1.0 + 1e-5)
-    q2 = np.concatenate([np.arccos(u), -np.arccos(u)], axis=1)
-    valid = np.concatenate([valid_u, valid_u], axis=1)
-    targets = np.repeat(pf[:, None, :], 8, axis=1)
-    q_all = _thumb_angles_from_q2(finger, targets, q2)
-    # Only valid roots are ever used (each root is polished on its own): polish those.
-    q_all[valid] = _polish(finger, targets[valid], q_all[valid])
-    err = np.linalg.norm(_tips(finger, q_all) - pf[:, None, :], axis=-1)
-    valid &= err <= 1e-6
-    excess = _excess(q_all, lo, hi)
-    inside = valid & np.all(excess <= 1e-6, axis=-1)
-    hint = np.broadcast_to(np.asarray(q_hint_rad, dtype=float), (n, 3))
-    dist_hint = np.linalg.norm(q_all - hint[:, None, :], axis=-1)
-    score = np.where(inside, dist_hint, np.inf)
-    best = np.argmin(score, axis=1)
-    rows = np.arange(n)
-    reachable = np.isfinite(score[rows, best])
-    score_out = np.where(valid, excess.sum(-1), np.inf)
-    best_out = np.argmin(score_out, axis=1)
-    has_valid = np.isfinite(score_out[rows, best_out])
-    pick = np.where(reachable, best, best_out)
-    q = np.where(reachable[:, None] | has_valid[:, None], q_all[rows, pick], hint)
-    limit_excess = np.where(has_valid[:, None] & ~reachable[:, None], excess[rows, best_out], 0.0)
-    q = np.clip(q, lo, hi)
-    if np.any(~reachable):
-        sub = ~reachable
-        q[sub] = _project_nearest(finger, pf[sub], q[sub], refine_iterations)
-    distance = np.linalg.norm(_tips(finger, q) - pf, axis=-1)
-    reachable &= distance <= REACH_TOL_M
-    distance = np.where(reachable, 0.0, distance)
-    return IKResult(q, reachable, distance, limit_excess)
-
-
 @dataclass(frozen=True)
 class ThumbFit:
     """Thumb angles ``(q0, q1, q2)`` (3,), whether the tip was reached, and the IK distance (m)."""
@@ -300,7 +167,7 @@ class ThumbSolver:
             lam = float(d @ (-o))
         lams = lam + np.linspace(-self.search_m, self.search_m, self.samples)
         lams = lams[lams > 0]
-        res = thumb_ik_samples(self.finger, o[None, :] + lams[:, None] * d[None, :], pred)
+        res = thumb_ik(self.finger, o[None, :] + lams[:, None] * d[None, :], pred)
         if np.any(res.reachable):
             span = self.finger.upper_rad - self.finger.lower_rad
             cost = np.sum(((res.q_rad - pred) / span) ** 2, axis=1) + np.where(res.reachable, 0.0, np.inf)

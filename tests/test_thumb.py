@@ -59,20 +59,3 @@ def test_scalar_ik_matches_vectorised_ik_and_forward_kinematics(model):
     assert thumb_ik_point(f, np.array([0.5, 0.0, 0.0]), f.rest_rad) is None
 
 
-def test_sample_search_ik_equals_the_kinematics_module_thumb_ik(model):
-    """thumb_ik_samples (tip-only kinematics, neighbours batched) is handposture.ik.thumb_ik, exactly."""
-    from handposture.ik import thumb_ik
-    from handposture.thumb import thumb_ik_samples
-
-    finger = model.fingers[0]
-    rng = np.random.default_rng(4)
-    q = finger.lower_rad + rng.uniform(size=(30, 3)) * (finger.upper_rad - finger.lower_rad)
-    off = rng.normal(0.0, 0.01, (30, 3)) * (rng.uniform(size=(30, 1)) < 0.5)  # half of them off the reach
-    tips = finger_points_hand(finger, q)[:, 3] + off
-    hint = finger.rest_rad
-    ref = thumb_ik(finger, tips, q_hint_rad=hint)
-    got = thumb_ik_samples(finger, tips, hint)
-    assert 5 < ref.reachable.sum() < 30
-    assert np.array_equal(got.q_rad, ref.q_rad) and np.array_equal(got.reachable, ref.reachable)
-    assert np.array_equal(got.distance_m, ref.distance_m)
-    assert np.array_equal(got.limit_excess_rad, ref.limit_excess_rad)
