@@ -41,6 +41,8 @@ def track_accuracy(tracked: Sequence[TrackFrame], truth: Sequence[TrackFrame]) -
         palm_visible += palm_vis
         if not out.ok or out.posture is None or out.points_camera_m is None:
             continue
+        if tr.posture is None or tr.points_camera_m is None:  # a truth frame without a posture
+            continue
         ok += 1
         ok_palm += palm_vis
         rot.append(float(rotation_angle_deg(out.posture.wrist.rotation, tr.posture.wrist.rotation)))
@@ -55,12 +57,13 @@ def track_accuracy(tracked: Sequence[TrackFrame], truth: Sequence[TrackFrame]) -
                 along = float(err @ ray)
                 depth.append(1e3 * abs(along))
                 lateral.append(1e3 * float(np.linalg.norm(err - along * ray)))
-                if np.all(np.isfinite(out.tip_cues_px[k])):
+                if np.all(np.isfinite(out.tip_cues_px[k])) and np.all(np.isfinite(tr.tip_cues_px[k])):
                     cue.append(float(np.linalg.norm(out.tip_cues_px[k] - tr.tip_cues_px[k])))
             else:
                 occ.append(1e3 * float(np.linalg.norm(err)))
         for k in range(3):
-            if v.get(f"palm{k}", 1.0) >= VISIBLE and np.all(np.isfinite(out.palm_cues_px[k])):
+            if (v.get(f"palm{k}", 1.0) >= VISIBLE and np.all(np.isfinite(out.palm_cues_px[k]))
+                    and np.all(np.isfinite(tr.palm_cues_px[k]))):
                 cue.append(float(np.linalg.norm(out.palm_cues_px[k] - tr.palm_cues_px[k])))
     n = min(len(tracked), len(truth))
     result = {"frames": n, "ok_frames": ok,

@@ -40,6 +40,7 @@ def solve_tcp_pose(arm: Arm, transform_tcp_to_world: np.ndarray, q_start: np.nda
     best_err = np.full(6, np.inf)
     for attempt in range(restarts + 1):
         q = starts[0] if attempt == 0 else rng.uniform(lo, hi)
+        err = np.full(6, np.inf)
         for _ in range(iterations):
             pin.framesForwardKinematics(model, data, q)
             err = pin.log6(data.oMf[arm.tcp_frame_id].actInv(target)).vector

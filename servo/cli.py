@@ -43,6 +43,9 @@ def main(argv: list[str] | None = None) -> int:
     except (HandPostureError, RobotsError, ServoError) as exc:
         print(f"handservo {args.command}: error: {exc}", file=sys.stderr)
         return 2
+    except OSError as exc:  # an output folder that does not exist, a file where a folder should be ...
+        print(f"handservo {args.command}: error: {exc}; check the input and output paths", file=sys.stderr)
+        return 2
     except KeyboardInterrupt:
         print(f"handservo {args.command}: interrupted", file=sys.stderr)
         return 130

@@ -13,7 +13,7 @@ from robots.arm import load_arm
 from robots.scene import default_scene
 
 from .desired import desired_from_track
-from .report import plot_errors_over_time, plot_image_trajectories
+from .report import json_safe, plot_errors_over_time, plot_image_trajectories
 from .setup import load_setup
 from .trials import TrialConfig, TrialRecord, TrialResult, log_figures, servo_desired
 
@@ -47,8 +47,8 @@ def run(args) -> int:
     desired = desired_from_track(frames, model, setup, aperture_range, hand_camera)
     config = TrialConfig(robot=args.robot, feature_sets=(point_set,), solver=args.solver,
                          controller=args.controller)
-    log = servo_desired(desired, arm, scene, point_set, config)
     out = Path(args.out)
+    log = servo_desired(desired, arm, scene, point_set, config)
     out.mkdir(parents=True, exist_ok=True)
     from .viewer.log_file import ServoPlayback, save_playback
 
@@ -58,7 +58,7 @@ def run(args) -> int:
     summary = {"track": str(args.track), "frames": len(frames), "ok_frames": int(sum(f.ok for f in frames)),
                "bridged_or_held_frames": bridged, "feature_set": point_set, "robot": args.robot, **figures}
     with atomic_open(out / "summary.json") as handle:
-        json.dump(summary, handle, indent=1)
+        json.dump(json_safe(summary), handle, indent=1, allow_nan=False)
     record = TrialRecord(TrialResult(seed=0, feature_set=point_set, success=False, failed=False), None,
                          (), desired, log, scene)
     plot_image_trajectories({point_set: record}, out / "image_trajectories.png",

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import json
 import sys
+from pathlib import Path
 
 from tqdm import tqdm
 
@@ -13,7 +14,7 @@ from robots.arm import load_arm
 from .errors import UsageError
 from .executors import trial_executor
 from .qp_backends import make_backend
-from .report import summarize
+from .report import json_safe, summarize
 from .setup import load_setup
 from .trials import VISION_MODES, TrialConfig, run_trials
 
@@ -71,6 +72,9 @@ def register(sub) -> None:
 
 def run(args) -> int:
     cfg = trial_config(args)
+    if args.json and not Path(args.json).resolve().parent.is_dir():
+        raise UsageError(f"--json {args.json}: folder {Path(args.json).parent} does not exist; "
+                         "create it first")
     with trial_executor(args.workers, args.scheduler) as executor:
         results = run_trials(range(args.n), cfg, executor=executor, progress=progress_bar(args.n, "trials"))
     summary = summarize(results)
@@ -85,7 +89,7 @@ def run(args) -> int:
             print(f"{'':>8}{count} x {reason}")
     if args.json:
         with atomic_open(args.json) as handle:
-            json.dump({"summary": summary, "trials": [r.to_dict() for r in results]}, handle, indent=1,
-                      default=float)
+            json.dump(json_safe({"summary": summary, "trials": [r.to_dict() for r in results]}), handle,
+                      indent=1, allow_nan=False)
         print(f"wrote {args.json}")
     return 0

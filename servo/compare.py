@@ -26,14 +26,14 @@ def compare(n: int, config: TrialConfig, out_dir: str | os.PathLike, executor: E
     With ``ablation`` (and tracked vision), the same trials are run again with perfect tracking
     (``vision="truth"``), so the report separates what the vision costs from what the controller does.
     """
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)  # before the work: a bad --out fails at once
     start = time.perf_counter()
     results = run_trials(range(n), config, executor=executor, progress=progress)
     elapsed = time.perf_counter() - start
     truth = None
     if ablation and config.vision != "truth":
         truth = run_trials(range(n), replace(config, vision="truth"), executor=executor)
-    out = Path(out_dir)
-    out.mkdir(parents=True, exist_ok=True)
     examples: dict[str, TrialRecord] = {}
     for seed in sorted({r.seed for r in results if not r.failed})[:1]:
         for record in run_trial_record(seed, config):

@@ -183,8 +183,8 @@ def smooth_hand_grasps(times_s: np.ndarray, grasps: Sequence[HandGrasp | None],
     along the line of sight is ambiguous, so the thumb-index geometry is the noisy part. In the hand
     frame it changes only as the fingers move, so it is replaced by a Gaussian-weighted mean over the
     neighbouring tracked frames (standard deviation ``sigma_s``; frames with an inferred tip count
-    :data:`OCCLUDED_WEIGHT`): ``x_i = sum_j w_j g(t_i - t_j) x_j / sum_j w_j g(t_i - t_j)``, the closing
-    axis renormalised. ``sigma_s = 0`` returns the input.
+    :data:`OCCLUDED_WEIGHT`): ``x_i = sum_j w_j g(t_i - t_j) x_j / sum_j w_j g(t_i - t_j)``.
+    ``sigma_s = 0`` returns the input.
     """
     if sigma_s <= 0:
         return list(grasps)
@@ -326,7 +326,8 @@ class DesiredTrajectory:
                + h01[:, None] * values[k + 1] + (h11 * h)[:, None] * tangents[k + 1])
         T[:, :3, :3] = slerp(self.rotations[k], self.rotations[k + 1], tau)
         T[:, :3, 3] = out[:, :3]
-        return T, out[:, 3]
+        # The cubic may overshoot between knots: the aperture stays within the knots' range.
+        return T, np.clip(out[:, 3], self.apertures_m.min(), self.apertures_m.max())
 
 
 def _step_too_fast(a: GraspSample, b: GraspSample, dt: float, setup: ServoSetup) -> bool:
@@ -381,26 +382,32 @@ def desired_from_track(frames: Sequence[TrackFrame], model: HandModel, setup: Se
         raise DesiredTrajectoryError(
             f"no frame of the track has a usable hand posture ({len(frames)} frames; reasons: "
             f"{'; '.join(reasons[:3])}); check the video, calibration and hand model")
-    # 1. Outliers and jumps, by the speed limits against the last accepted sample.
+    # 1. Outliers and jumps, by the speed limits against the last accepted sample. Between two
+    # consecutive frames the step's mean speed is checked; across a gap, the minimum-jerk blend that
+    # will bridge it (its peak speed is 15/8 its mean) must keep under the limits.
+    def too_fast(a: int, b: int) -> bool:
+        if b == a + 1:
+            return _step_too_fast(samples[a], samples[b], times[b] - times[a], setup)
+        return _blend_time(samples[a], samples[b], setup) > times[b] - times[a] + 1e-12
+
     accepted = [good[0]]
     bridge_until = {}  # accepted sample after a jump -> the sample the blend starts from
     k = 1
     while k < len(good):
         i, last = good[k], accepted[-1]
-        if not _step_too_fast(samples[last], samples[i], times[i] - times[last], setup):
+        if not too_fast(last, i):
             accepted.append(i)
             k += 1
             continue
         # Fast step: outliers if the following samples come back, a jump if they stay.
-        following = good[k + 1:k + 1 + confirm]
-        back = [j for j in following
-                if not _step_too_fast(samples[last], samples[j], times[j] - times[last], setup)]
+        back = [j for j in good[k + 1:k + 1 + confirm] if not too_fast(last, j)]
         if back:
             k = good.index(back[0])  # drop the outliers before the return
             continue
-        # A jump: blend from `last` to the first sample reached after the blend time.
-        t_end = times[last] + _blend_time(samples[last], samples[i], setup)
-        later = [j for j in good[k:] if times[j] >= t_end]
+        # A jump: blend from `last` to the first sample far enough in time for the blend to keep
+        # under the limits (at the end of the track, the last sample).
+        later = [j for j in good[k:]
+                 if times[j] - times[last] >= _blend_time(samples[last], samples[j], setup)]
         target = later[0] if later else good[-1]
         bridge_until[target] = last
         accepted.append(target)
@@ -424,9 +431,11 @@ def desired_from_track(frames: Sequence[TrackFrame], model: HandModel, setup: Se
         gap = times[b] - times[a]
         is_jump = bridge_until.get(b) == a
         if gap > setup.max_gap_s and not is_jump:
-            # Too long to interpolate: hold the last pose, then blend over the last max_gap_s.
-            start = times[b] - setup.max_gap_s
-            tau = np.clip((times[inner] - start) / max(setup.max_gap_s, 1e-9), 0, 1)
+            # Too long to interpolate: hold the last pose, then blend over the last max_gap_s (or
+            # the longer time the blend needs to keep under the speed limits).
+            duration = min(gap, max(setup.max_gap_s, _blend_time(samples[a], samples[b], setup)))
+            start = times[b] - duration
+            tau = np.clip((times[inner] - start) / max(duration, 1e-9), 0, 1)
             label = np.where(times[inner] < start, "held", "bridged")
         else:
             tau = (times[inner] - times[a]) / gap

@@ -36,6 +36,19 @@ FIGURES = ("success_rate", "feature_error_px_rms", "orientation_error_deg_rms", 
            "trials")
 
 
+def json_safe(value):
+    """``value`` with every NaN or infinite float replaced by None (strict JSON has neither)."""
+    if isinstance(value, float):
+        return value if math.isfinite(value) else None
+    if isinstance(value, dict):
+        return {k: json_safe(v) for k, v in value.items()}
+    if isinstance(value, list | tuple):
+        return [json_safe(v) for v in value]
+    if isinstance(value, np.generic):
+        return json_safe(value.item())
+    return value
+
+
 def wilson_interval(successes: int, n: int, z: float = 1.96) -> tuple[float, float]:
     """Wilson score interval of a binomial proportion (module docstring); ``(nan, nan)`` for n = 0."""
     if n == 0:
@@ -300,7 +313,7 @@ def write_report(out_dir: str | os.PathLike, results: Sequence[TrialResult],
         report["ablation_truth_vision"] = {"feature_sets": ablation_summary,
                                            "trials": [r.to_dict() for r in ablation]}
     with atomic_open(out / "report.json") as handle:
-        json.dump(report, handle, indent=1, default=float)
+        json.dump(json_safe(report), handle, indent=1, allow_nan=False)
     with atomic_open(out / "report.md") as handle:
         handle.write(markdown(summary, meta, plots, pages or {}, ablation_summary))
     return report

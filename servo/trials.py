@@ -358,7 +358,7 @@ def servo_desired(desired: DesiredTrajectory, arm: Arm, scene: Scene, feature_se
         A desired feature is behind the camera or outside the image.
     """
     dt = 1.0 / config.control_rate_hz
-    times = np.arange(0.0, desired.times_s[-1] + config.settle_s + 1e-9, dt)
+    times = np.arange(desired.times_s[0], desired.times_s[-1] + config.settle_s + 1e-9, dt)
     poses, apertures = desired.sample(times)
     q0 = solve_tcp_pose(arm, poses[0])
     traj = feature_trajectory_from_poses(scene.camera, arm.point_set(feature_set), times, poses, apertures)
@@ -414,9 +414,13 @@ def run_trials(seeds: Iterable[int], config: TrialConfig, executor: Executor | N
             if progress:
                 progress(done, len(seeds))
     else:
-        futures = [executor.submit(run_trial, seed, config) for seed in seeds]
+        futures = {executor.submit(run_trial, seed, config): seed for seed in seeds}
         for done, future in enumerate(as_completed(futures), start=1):
-            results.extend(future.result())
+            try:
+                results.extend(future.result())
+            except Exception as exc:  # noqa: BLE001 - a worker that died (memory, signal): the sweep goes on
+                results.extend(_failed(futures[future], config.feature_sets,
+                                       f"worker failed: {type(exc).__name__}: {exc}"))
             if progress:
                 progress(done, len(seeds))
     order = {fs: i for i, fs in enumerate(config.feature_sets)}

@@ -185,3 +185,25 @@ def test_min_jerk_and_slerp():
     Rb = np.array([[c, -sn, 0], [sn, c, 0], [0, 0, 1]])
     half = slerp(Ra, Rb, 0.5)
     assert rotation_angle_deg(Ra, half) == pytest.approx(np.degrees(0.5))
+
+
+@pytest.mark.parametrize(("lost", "moved_m"), [(9, 0.19), (90, 1.2)])
+def test_bridges_keep_under_the_speed_limit(model, lost, moved_m):
+    """Frames lost, then the hand further on: the bridge's peak speed stays under the limit.
+
+    (Blending over the gap's own length peaked at 15/8 the mean speed: 1.07 m/s for a 0.6 m/s limit;
+    a gap longer than max_gap_s was blended over max_gap_s whatever the distance.)
+    """
+    setup = load_setup()
+    base = np.array([0.0, 0.0, 0.5])
+    frames = []
+    for k in range(lost + 60):
+        shifted = k >= 10 + lost
+        frames.append(_frame(model, k, base + ([moved_m, 0.0, 0.0] if shifted else 0.0),
+                             ok=not (10 <= k < 10 + lost)))
+    d = desired_from_track(frames, model, setup, APERTURE)
+    t = np.arange(d.times_s[0], d.times_s[-1], 1e-3)
+    p = d.sample(t)[0][:, :3, 3]
+    speed = np.linalg.norm(np.diff(p, axis=0), axis=1) / 1e-3
+    assert speed.max() <= 1.02 * setup.max_speed_m_s
+    np.testing.assert_allclose(np.linalg.norm(d.positions_m[-1] - d.positions_m[0]), moved_m, rtol=1e-9)

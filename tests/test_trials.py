@@ -102,3 +102,18 @@ def test_same_seeds_same_results_on_a_dask_cluster():
         remote = run_trials([5], cfg, executor=client.get_executor())
     assert remote[0].feature_error_px_rms == serial[0].feature_error_px_rms
     assert remote[0].success == serial[0].success
+
+
+def test_reports_with_failed_trials_are_strict_json(tmp_path):
+    import json
+
+    from servo.report import write_report
+
+    far = replace(FAST, object_x_m=(1.4, 1.4), object_y_m=(0.9, 0.9), feature_sets=("3",))
+    results = run_trials([0], far) + run_trials([1], replace(FAST, feature_sets=("3",)))
+    assert results[0].failed and not results[1].failed
+    write_report(tmp_path, results, {}, {"note": float("nan")})
+    text = (tmp_path / "report.json").read_text()
+    report = json.loads(text, parse_constant=lambda name: pytest.fail(f"{name} in report.json"))
+    assert report["feature_sets"]["3"]["trials"] == 2 and report["feature_sets"]["3"]["failed"] == 1
+    assert report["meta"]["note"] is None
