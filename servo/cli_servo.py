@@ -68,7 +68,9 @@ def run(args) -> int:
           f"bridged or held) with {point_set} points: feature error {figures['feature_error_px_rms']:.2f} px "
           f"RMS, orientation {figures['orientation_error_deg_rms']:.2f} deg RMS, position "
           f"{figures['position_error_mm_rms']:.1f} mm RMS, {figures['fov_violations']} field-of-view and "
-          f"{figures['joint_limit_violations']} joint-limit violations")
+          f"{figures['joint_limit_violations']} joint-limit violations (simulated robot camera: "
+          f"{config.noise_px:g} px noise, {config.drop_probability:.0%} frame drops, "
+          f"{1000 * config.latency_s:g} ms latency)")
     print(f"wrote {out}/log.npz (handservo view {out}/log.npz), summary.json, image_trajectories.png, "
           "errors_over_time.png")
     return 0

@@ -182,8 +182,9 @@ def smooth_hand_grasps(times_s: np.ndarray, grasps: Sequence[HandGrasp | None],
     The tracker's wrist pose is accurate, but each fingertip comes from one image cue whose depth
     along the line of sight is ambiguous, so the thumb-index geometry is the noisy part. In the hand
     frame it changes only as the fingers move, so it is replaced by a Gaussian-weighted mean over the
-    neighbouring tracked frames (standard deviation ``sigma_s``; frames with an inferred tip count
-    :data:`OCCLUDED_WEIGHT`): ``x_i = sum_j w_j g(t_i - t_j) x_j / sum_j w_j g(t_i - t_j)``.
+    neighbouring tracked frames (standard deviation ``sigma_s``, cut at 4 sigma; frames with an
+    inferred tip count :data:`OCCLUDED_WEIGHT`):
+    ``x_i = sum_j w_j g(t_i - t_j) x_j / sum_j w_j g(t_i - t_j)``.
     ``sigma_s = 0`` returns the input.
     """
     if sigma_s <= 0:
@@ -195,13 +196,16 @@ def smooth_hand_grasps(times_s: np.ndarray, grasps: Sequence[HandGrasp | None],
     w0 = np.array([grasps[i].weight for i in idx])
     pts = np.array([grasps[i].point_hand_m for i in idx])
     gaps = np.array([grasps[i].gap_hand_m for i in idx])
-    W = w0[None, :] * np.exp(-0.5 * ((t[:, None] - t[None, :]) / sigma_s) ** 2)
-    W /= W.sum(axis=1, keepdims=True)
-    pts_s, gaps_s = W @ pts, W @ gaps
+    # The kernel is cut at 4 sigma (weights below e^-8 of the centre's), so a long track costs
+    # O(N w) for a window of w frames, not an N x N matrix.
+    lo = np.searchsorted(t, t - 4 * sigma_s, side="left")
+    hi = np.searchsorted(t, t + 4 * sigma_s, side="right")
     out = list(grasps)
     for k, i in enumerate(idx):
+        w = w0[lo[k]:hi[k]] * np.exp(-0.5 * ((t[lo[k]:hi[k]] - t[k]) / sigma_s) ** 2)
+        w /= w.sum()
         g = grasps[i]
-        out[i] = HandGrasp(g.rotation, g.translation_m, pts_s[k], gaps_s[k], g.weight)
+        out[i] = HandGrasp(g.rotation, g.translation_m, w @ pts[lo[k]:hi[k]], w @ gaps[lo[k]:hi[k]], g.weight)
     return out
 
 
@@ -218,11 +222,14 @@ def hold_closing_axis(grasps: Sequence[HandGrasp | None], min_gap_m: float) -> l
     wide = [i for i, g in enumerate(grasps) if g is not None and np.linalg.norm(g.gap_hand_m) >= min_gap_m]
     if not wide or min_gap_m <= 0:
         return out
+    last_wide = wide[0]  # before the first wide frame: the next one
     for i, g in enumerate(grasps):
-        if g is None or np.linalg.norm(g.gap_hand_m) >= min_gap_m:
+        if g is None:
             continue
-        earlier = [j for j in wide if j < i]
-        ref = grasps[earlier[-1] if earlier else wide[0]]
+        if np.linalg.norm(g.gap_hand_m) >= min_gap_m:
+            last_wide = i
+            continue
+        ref = grasps[last_wide]
         direction = ref.gap_hand_m / np.linalg.norm(ref.gap_hand_m)
         out[i] = HandGrasp(ref.rotation, ref.translation_m, ref.point_hand_m,
                            direction * np.linalg.norm(g.gap_hand_m), g.weight)
