@@ -86,18 +86,12 @@ DEMO_SEEDS = (0, 1, 2)
 def _demonstration(seed: int, model):
     """Rendered frames ``(image, truth)`` of trial ``seed``'s demonstration, and the glove camera."""
     from handposture.render import render_sequence
-    from robots.arm import load_arm
-    from robots.scene import default_scene
     from servo.demonstration import make_demonstration
     from servo.setup import load_setup
-    from servo.trials import TrialConfig, grasp_pose, sample_object
+    from servo.trials import TrialConfig, trial_grasp
 
     config = TrialConfig()
-    rng = np.random.default_rng([int(seed), 20261213])
-    arm, scene = load_arm(config.robot), default_scene(config.robot)
-    obj = sample_object(rng, config, scene.table)
-    G = grasp_pose(obj, scene.table, config)
-    aperture = arm.gripper.clip(float(obj.size_m[1]) + config.open_margin_m)
+    rng, _, G, aperture = trial_grasp(seed, config)
     demo = make_demonstration(model, config.glove_camera, load_setup(config.setup_path), G, aperture, rng,
                               config.plan)
     frames = list(render_sequence(demo.sequence, model, config.glove_camera, config.render_options, seed))

@@ -34,6 +34,7 @@ import numpy as np
 from handposture.camera import PinholeCamera
 from handposture.model import HandModel
 from handposture.posture import rotation_angle_deg
+from handposture.sequences import rotation_from_vector
 from handposture.track import TrackFrame
 
 from .errors import DesiredTrajectoryError
@@ -69,25 +70,10 @@ def _so3_log(R: np.ndarray) -> np.ndarray:
     return out
 
 
-def _so3_exp(w: np.ndarray) -> np.ndarray:
-    """Rotations (..., 3, 3) of rotation vectors (..., 3) (Rodrigues' formula)."""
-    w = np.asarray(w, dtype=float)
-    theta = np.linalg.norm(w, axis=-1)
-    small = theta < 1e-9
-    t = np.where(small, 1.0, theta)
-    k = w / t[..., None]
-    K = np.zeros(w.shape[:-1] + (3, 3))
-    K[..., 0, 1], K[..., 0, 2], K[..., 1, 2] = -k[..., 2], k[..., 1], -k[..., 0]
-    K[..., 1, 0], K[..., 2, 0], K[..., 2, 1] = k[..., 2], -k[..., 1], k[..., 0]
-    s, c = np.sin(theta)[..., None, None], np.cos(theta)[..., None, None]
-    R = np.eye(3) + s * K + (1 - c) * (K @ K)
-    return np.where(small[..., None, None], np.eye(3), R)
-
-
 def slerp(Ra: np.ndarray, Rb: np.ndarray, tau: np.ndarray) -> np.ndarray:
     """Geodesic interpolation ``Ra exp(tau log(Ra^T Rb))``; ``tau`` broadcast over leading axes."""
     rel = np.swapaxes(Ra, -1, -2) @ Rb
-    return Ra @ _so3_exp(_so3_log(rel) * np.asarray(tau, dtype=float)[..., None])
+    return Ra @ rotation_from_vector(_so3_log(rel) * np.asarray(tau, dtype=float)[..., None])
 
 
 def min_jerk(tau: np.ndarray) -> np.ndarray:

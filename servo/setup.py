@@ -22,6 +22,8 @@ from pathlib import Path
 import numpy as np
 
 from handposture.camera import PinholeCamera
+from robots.camera import look_at
+from robots.errors import RobotCameraError
 
 from .errors import SetupFileError
 
@@ -36,25 +38,13 @@ def rotation_xyz_deg(angles_deg) -> np.ndarray:
     return rz @ ry @ rx
 
 
-def look_at_pose(eye, target, up) -> np.ndarray:
-    """Camera-to-world pose (4, 4) of a camera at ``eye`` looking at ``target`` (OpenCV axes).
-
-    ``z = (target - eye) / |target - eye|``; ``y`` (image down) is ``-up`` made orthogonal to ``z``,
-    so that ``up`` appears at the top of the image; ``x = y × z``.
-    """
-    eye, target, up = (np.asarray(v, dtype=float) for v in (eye, target, up))
-    z = target - eye
-    if np.linalg.norm(z) < 1e-9:
-        raise SetupFileError("hand_camera: position_m and look_at_m coincide", key="hand_camera.look_at_m")
-    z /= np.linalg.norm(z)
-    y = -up - np.dot(-up, z) * z
-    if np.linalg.norm(y) < 1e-9:
-        raise SetupFileError("hand_camera: 'up' is parallel to the viewing direction", key="hand_camera.up")
-    y /= np.linalg.norm(y)
-    x = np.cross(y, z)
-    T = np.eye(4)
-    T[:3, 0], T[:3, 1], T[:3, 2], T[:3, 3] = x, y, z, eye
-    return T
+def look_at_pose(eye, target, up, path: str | None = None) -> np.ndarray:
+    """Camera-to-world pose (4, 4) of a camera at ``eye`` looking at ``target``, ``up`` at the top of
+    the image (:func:`robots.camera.look_at`); a degenerate view is a :class:`SetupFileError`."""
+    try:
+        return look_at(eye, target, up)
+    except RobotCameraError as exc:
+        raise SetupFileError(str(exc), key="hand_camera", path=path) from None
 
 
 @dataclass(frozen=True)
@@ -160,7 +150,7 @@ def setup_from_dict(data: dict, path: str = "<setup>") -> ServoSetup:
     desired = _table(data, "desired", path)
     pose = look_at_pose(_vector(cam, "position_m", "hand_camera.position_m", path),
                         _vector(cam, "look_at_m", "hand_camera.look_at_m", path),
-                        _vector(cam, "up", "hand_camera.up", path))
+                        _vector(cam, "up", "hand_camera.up", path), path)
     return ServoSetup(
         transform_handcam_to_operator=pose,
         scale=_number(mapping, "scale", "mapping.scale", path, positive=True),

@@ -304,16 +304,24 @@ def _failed(seed: int, feature_sets: Iterable[str], reason: str, **extra) -> lis
             for fs in feature_sets]
 
 
+def trial_grasp(seed: int, config: TrialConfig) -> tuple[np.random.Generator, Box, np.ndarray, float]:
+    """Trial ``seed``'s random generator (after drawing the object), object, grasp pose (4, 4) and
+    the aperture its demonstration opens the pinch to; the generator then draws the demonstration."""
+    rng = np.random.default_rng([int(seed), 20261213])
+    scene = _scene(config.robot)
+    obj = sample_object(rng, config, scene.table)
+    G = grasp_pose(obj, scene.table, config)
+    open_aperture = _arm(config.robot).gripper.clip(float(obj.size_m[1]) + config.open_margin_m)
+    return rng, obj, G, open_aperture
+
+
 def run_trial_record(seed: int, config: TrialConfig) -> list[TrialRecord]:
     """Run trial ``seed`` for every feature set of ``config``, keeping everything (:class:`TrialRecord`)."""
-    rng = np.random.default_rng([int(seed), 20261213])
     model, arm, scene = _model(), _arm(config.robot), _scene(config.robot)
     setup = _setup(config.setup_path)
-    obj = sample_object(rng, config, scene.table)
+    rng, obj, G, open_aperture = trial_grasp(seed, config)
     centre = tuple(float(v) for v in obj.center_m)
-    G = grasp_pose(obj, scene.table, config)
     gripper = arm.gripper
-    open_aperture = gripper.clip(float(obj.size_m[1]) + config.open_margin_m)
     try:
         demo = make_demonstration(model, config.glove_camera, setup, G, open_aperture, rng, config.plan)
         track, render_s, track_s = track_demonstration(demo, model, config.glove_camera,
