@@ -22,6 +22,9 @@ def register(sub) -> None:
     p.add_argument("--html", metavar="FILE", help="write a self-contained HTML page instead of serving")
     p.add_argument("--port", type=int, default=None,
                    help="web port of the live server on 127.0.0.1 (default: the first free from 7000)")
+    p.add_argument("--host", default="127.0.0.1",
+                   help="address the live server binds (default 127.0.0.1; another address exposes an "
+                   "unauthenticated server to the network, with a warning)")
     p.add_argument("--truth", metavar="TRACK", help="ground-truth track drawn semi-transparent beside it")
     p.add_argument("--track", metavar="TRACK", help="with a servo log: the posture track that guided it")
     p.add_argument("--model", metavar="TOML",
@@ -92,7 +95,10 @@ def run(args) -> int:
         print(f"wrote {out}")
         return 0
 
-    with MeshcatServer(port=args.port) as server:
+    if args.host != "127.0.0.1":
+        print(f"handservo view: warning: serving on {args.host}, not loopback: anyone who can reach it "
+              "can see and change the scene", file=sys.stderr)
+    with MeshcatServer(port=args.port, host=args.host) as server:
         insp = Inspection(server.visualizer(), fps=args.fps)
         if track is not None:
             insp.add_track(track, model, transform_camera_to_display=transform)

@@ -255,3 +255,65 @@ def test_cli_port_in_use_exits_2(tmp_path, model):
         port = busy.getsockname()[1]
         r = _cli(track, "--port", port, "--seconds", 0)
     assert r.returncode == 2 and f"port {port}" in r.stderr and "in use" in r.stderr
+
+
+def _listening_addresses(pid: int) -> set[tuple[str, int]]:
+    """(address, port) of the TCP sockets in LISTEN state owned by process ``pid``, from /proc."""
+    import os
+
+    inodes = set()
+    for fd in os.listdir(f"/proc/{pid}/fd"):
+        try:
+            link = os.readlink(f"/proc/{pid}/fd/{fd}")
+        except OSError:
+            continue
+        if link.startswith("socket:["):
+            inodes.add(link[8:-1])
+    found = set()
+    for table in ("/proc/net/tcp", "/proc/net/tcp6"):
+        with open(table) as handle:
+            next(handle)
+            for line in handle:
+                cols = line.split()
+                address, state, inode = cols[1], cols[3], cols[9]
+                if state == "0A" and inode in inodes:  # 0A: TCP_LISTEN
+                    host, port = address.split(":")
+                    found.add((host.upper(), int(port, 16)))
+    return found
+
+
+def test_live_server_listens_on_loopback_only():
+    """Every listening socket of the meshcat server (web and zmq) is on 127.0.0.1 (meshcat's own
+    ``app.listen(port)`` binds 0.0.0.0 and [::])."""
+    from servo.viewer import MeshcatServer
+
+    with MeshcatServer(port=None) as server:
+        found = _listening_addresses(server.process.pid)
+        web_port = int(server.web_url.rsplit(":", 1)[1].split("/")[0])
+    assert web_port in {port for _, port in found}
+    loopback = "0100007F"  # 127.0.0.1, little-endian hex as /proc/net/tcp writes it
+    assert found and all(host == loopback for host, _ in found), found
+
+
+def test_sigterm_stops_the_view_and_its_server(tmp_path, model):
+    """``timeout``'s SIGTERM ends ``handservo view`` with its meshcat child (no orphan left)."""
+    import os
+    import signal
+    import time
+
+    track = tmp_path / "t.jsonl"
+    track.write_text(json.dumps(_random_frame(model, np.random.default_rng(5)).to_json(model)) + "\n")
+    proc = subprocess.Popen([sys.executable, "-m", "servo.cli", "view", str(track)],
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    line = proc.stdout.readline()
+    assert "http://127.0.0.1:" in line
+    children = [int(p) for p in open(f"/proc/{proc.pid}/task/{proc.pid}/children").read().split()]
+    assert children
+    proc.send_signal(signal.SIGTERM)
+    _, err = proc.communicate(timeout=20)
+    # The live view treats SIGTERM as Ctrl-C: it stops serving and exits normally.
+    assert proc.returncode == 0 and "Traceback" not in err
+    deadline = time.monotonic() + 5
+    while time.monotonic() < deadline and any(os.path.exists(f"/proc/{c}") for c in children):
+        time.sleep(0.1)
+    assert not any(os.path.exists(f"/proc/{c}") for c in children)

@@ -39,6 +39,9 @@ class MeshcatServer:
     ----------
     port:
         Web (HTTP/websocket) port, or None for the first free port from 7000.
+    host:
+        The address both the web and the zmq server bind; loopback unless asked otherwise (the
+        server has no authentication: anyone who reaches it can read and change the scene).
     startup_timeout_s:
         How long to wait for the server to report its addresses.
 
@@ -50,10 +53,11 @@ class MeshcatServer:
         The address meshcat clients send commands to.
     """
 
-    def __init__(self, port: int | None = None, startup_timeout_s: float = 20.0):
+    def __init__(self, port: int | None = None, startup_timeout_s: float = 20.0, host: str = HOST):
         if port is not None and not 0 < int(port) < 65536:
             raise ViewerError(f"port {port} is not a TCP port; give a number between 1 and 65535")
         self.port = None if port is None else int(port)
+        self.host = str(host)
         self.startup_timeout_s = float(startup_timeout_s)
         self.process: subprocess.Popen | None = None
         self.web_url: str | None = None
@@ -64,6 +68,8 @@ class MeshcatServer:
         args = [sys.executable, "-u", "-m", "servo.viewer.server"]
         if self.port is not None:
             args += ["--port", str(self.port)]
+        if self.host != HOST:
+            args += ["--host", self.host]
         self.process = subprocess.Popen(args, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
                                         stdin=subprocess.DEVNULL, start_new_session=True,
                                         env=dict(os.environ))
@@ -133,22 +139,53 @@ class MeshcatServer:
             return meshcat.Visualizer(zmq_url=self.zmq_url)
 
 
+def _loopback_bridge(host: str, port: int | None):
+    """meshcat's ``ZMQWebSocketBridge`` with its web server bound to ``host`` only.
+
+    meshcat binds its zmq socket to ``host`` but starts the web server with ``app.listen(port)``,
+    which tornado binds to every interface (0.0.0.0 and [::]). The subclass passes ``address=host``.
+    """
+    from meshcat.servers.zmqserver import ZMQWebSocketBridge
+
+    class LoopbackBridge(ZMQWebSocketBridge):
+        def make_app(self):
+            app = super().make_app()
+            listen = app.listen
+            app.listen = lambda port, **kwargs: listen(port, address=self.host, **kwargs)
+            return app
+
+    return LoopbackBridge(host=host, port=port)
+
+
+def _exit_with_parent(bridge, parent_pid: int, period_s: float = 0.5) -> None:
+    """Stop the bridge's loop once ``parent_pid`` is gone (the child runs in its own session, so a
+    parent killed by a signal it does not handle would otherwise leave the server listening)."""
+    import tornado.ioloop
+
+    def check() -> None:
+        if os.getppid() != parent_pid:
+            bridge.ioloop.stop()
+
+    tornado.ioloop.PeriodicCallback(check, period_s * 1000.0).start()
+
+
 def _serve(argv: list[str] | None = None) -> int:
     import argparse
 
-    from meshcat.servers.zmqserver import ZMQWebSocketBridge
-
     parser = argparse.ArgumentParser(description="meshcat server on loopback")
     parser.add_argument("--port", type=int, default=None)
+    parser.add_argument("--host", default=HOST)
     args = parser.parse_args(argv)
+    parent_pid = os.getppid()
     try:
-        bridge = ZMQWebSocketBridge(host=HOST, port=args.port)
+        bridge = _loopback_bridge(args.host, args.port)
     except OSError as exc:
-        print(f"error=port {args.port} on {HOST} is already in use ({exc.strerror}); "
+        print(f"error=port {args.port} on {args.host} is already in use ({exc.strerror}); "
               "choose another with --port, or leave --port out to take a free one", flush=True)
         return 3
     print(f"zmq_url={bridge.zmq_url}", flush=True)
     print(f"web_url={bridge.web_url}", flush=True)
+    _exit_with_parent(bridge, parent_pid)
     try:
         bridge.run()
     except KeyboardInterrupt:
