@@ -6,6 +6,8 @@ angle of ``R_t^T R``), wrist translation error, 3D error of the fingertips the t
 visible-tip error along the true line of sight (depth: where a single cue leaves the ambiguity) and
 across it (lateral), and
 the pixel error of the visible cues. The ok-rate counts the frames whose three palm dots are visible.
+A frame whose wrist rotation is more than :data:`WRONG_BRANCH_DEG` off is on a wrong palm branch (a
+wrong dot labelling or the other P3P solution); the longest run of such frames is reported.
 """
 
 from __future__ import annotations
@@ -21,6 +23,9 @@ from .track import TrackFrame
 #: A cue whose visible fraction is below this counts as not seen (shared/data/README.md).
 VISIBLE = 0.3
 
+#: Wrist rotation error beyond which a frame counts as on a wrong palm branch, degrees.
+WRONG_BRANCH_DEG = 15.0
+
 
 def _stats(values) -> tuple[float | None, float | None]:
     if not len(values):
@@ -35,6 +40,7 @@ def track_accuracy(tracked: Sequence[TrackFrame], truth: Sequence[TrackFrame]) -
     """
     rot, trans, vis, occ, allp, cue, depth, lateral = [], [], [], [], [], [], [], []
     palm_visible = ok_palm = ok = 0
+    run = longest_run = wrong = 0
     for out, tr in zip(tracked, truth, strict=False):
         v = tr.visible or {}
         palm_vis = all(v.get(f"palm{k}", 1.0) >= VISIBLE for k in range(3))
@@ -46,6 +52,9 @@ def track_accuracy(tracked: Sequence[TrackFrame], truth: Sequence[TrackFrame]) -
         ok += 1
         ok_palm += palm_vis
         rot.append(float(rotation_angle_deg(out.posture.wrist.rotation, tr.posture.wrist.rotation)))
+        run = run + 1 if rot[-1] > WRONG_BRANCH_DEG else 0
+        wrong += rot[-1] > WRONG_BRANCH_DEG
+        longest_run = max(longest_run, run)
         dt = out.posture.wrist.translation_m - tr.posture.wrist.translation_m
         trans.append(1e3 * float(np.linalg.norm(dt)))
         allp.extend((1e3 * np.linalg.norm(out.points_camera_m - tr.points_camera_m, axis=-1)).ravel())
@@ -66,7 +75,8 @@ def track_accuracy(tracked: Sequence[TrackFrame], truth: Sequence[TrackFrame]) -
                     and np.all(np.isfinite(tr.palm_cues_px[k]))):
                 cue.append(float(np.linalg.norm(out.palm_cues_px[k] - tr.palm_cues_px[k])))
     n = min(len(tracked), len(truth))
-    result = {"frames": n, "ok_frames": ok,
+    result = {"frames": n, "ok_frames": ok, "wrong_branch_frames": wrong,
+              "wrong_branch_longest_run": longest_run,
               "ok_rate_palm_visible": ok_palm / palm_visible if palm_visible else None}
     for key, values in (("wrist_rot_deg", rot), ("wrist_trans_mm", trans), ("visible_tip_mm", vis),
                         ("occluded_tip_mm", occ), ("all_points_mm", allp), ("cue_px", cue),

@@ -20,6 +20,7 @@ from .errors import UsageError
 #: Section name -> module implementing it, in the order the sections run.
 SECTIONS: dict[str, str] = {
     "tracking": "servo.bench_tracking",
+    "robustness": "servo.bench_robustness",
     "servo": "servo.bench_servo",
     "render": "servo.bench_render",
     "trials": "servo.bench_trials",
@@ -58,3 +59,16 @@ def write_json(results: dict, path: str) -> None:
     """Write the results as JSON, atomically."""
     with atomic_open(path) as handle:
         json.dump(results, handle, indent=1)
+
+
+def write_plots(results: dict, folder: str) -> list:
+    """Each section's plot (a section module with a ``plot(results, path)``) as ``bench-SECTION.png``
+    in ``folder``; returns the paths written."""
+    from pathlib import Path
+
+    written = []
+    for name, value in results.items():
+        module = importlib.import_module(SECTIONS[name]) if name in SECTIONS else None
+        if module is not None and hasattr(module, "plot"):
+            written.append(module.plot(value, Path(folder) / f"bench-{name}.png"))
+    return written

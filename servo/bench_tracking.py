@@ -29,7 +29,9 @@ from handposture.tracker import HandTracker
 SAMPLES = Path(__file__).resolve().parents[2] / "shared" / "data"
 
 
-def _evaluate(frames, truths, model, camera) -> dict:
+def evaluate(frames, truths, model, camera, ambiguity: bool = True) -> dict:
+    """Track ``frames`` and score them against ``truths``: :func:`track_accuracy`, tracker and bare
+    HSV-conversion frames per second, and (``ambiguity``) the depth-ambiguity study."""
     tracker = HandTracker(model, camera)
     t0 = time.perf_counter()
     outs = [tracker.track(img, i, tr.time_s) for i, (img, tr) in enumerate(zip(frames, truths, strict=True))]
@@ -40,7 +42,8 @@ def _evaluate(frames, truths, model, camera) -> dict:
     hsv_s = time.perf_counter() - t0
     result = track_accuracy(outs, truths)
     result.update(tracker_fps=len(frames) / track_s, hsv_fps=len(frames) / hsv_s)
-    result.update(_ambiguity(truths, model, camera))
+    if ambiguity:
+        result.update(_ambiguity(truths, model, camera))
     return result
 
 
@@ -98,25 +101,10 @@ def _demonstration(seed: int, model):
     return frames, config.glove_camera
 
 
-def run(quick: bool = False, progress=None) -> dict:
-    from handposture.render import default_camera, render_kind
-    from handposture.sequences import SEQUENCE_KINDS
-
-    model = load_hand_model()
-    results: dict = {}
-    n_frames = 30 if quick else 90
-    for kind in SEQUENCE_KINDS:
-        if progress:
-            progress(f"tracking: rendering and tracking '{kind}'")
-        camera = default_camera()
-        pairs = list(render_kind(kind, n_frames, seed=1, model=model, camera=camera))
-        results[f"render_{kind}"] = _evaluate([p[0] for p in pairs], [p[1] for p in pairs], model, camera)
-    for seed in DEMO_SEEDS[:1] if quick else DEMO_SEEDS:
-        if progress:
-            progress(f"tracking: rendering and tracking grasp demonstration {seed}")
-        pairs, camera = _demonstration(seed, model)
-        pairs = pairs[:n_frames]
-        results[f"trial_demo_{seed}"] = _evaluate([p[0] for p in pairs], [p[1] for p in pairs], model, camera)
+def evaluate_samples(quick: bool = False, progress=None, ambiguity: bool = True) -> dict:
+    """:func:`evaluate` on every sample of ``../shared/data`` (none when it is absent), decoding
+    timed apart (``tracker_fps_with_decoding``)."""
+    results = {}
     for folder in sorted(SAMPLES.glob("sample_*")) if SAMPLES.is_dir() else []:
         if progress:
             progress(f"tracking: {folder.name}")
@@ -130,9 +118,32 @@ def run(quick: bool = False, progress=None) -> dict:
         if quick:
             frames, truths = frames[:30], truths[:30]
             decode_s *= 30 / 90
-        r = _evaluate(frames, truths, m, camera)
+        r = evaluate(frames, truths, m, camera, ambiguity)
         r["tracker_fps_with_decoding"] = 1.0 / (1.0 / r["tracker_fps"] + decode_s / max(len(frames), 1))
         results[folder.name] = r
+    return results
+
+
+def run(quick: bool = False, progress=None) -> dict:
+    from handposture.render import default_camera, render_kind
+    from handposture.sequences import SEQUENCE_KINDS
+
+    model = load_hand_model()
+    results: dict = {}
+    n_frames = 30 if quick else 90
+    for kind in SEQUENCE_KINDS:
+        if progress:
+            progress(f"tracking: rendering and tracking '{kind}'")
+        camera = default_camera()
+        pairs = list(render_kind(kind, n_frames, seed=1, model=model, camera=camera))
+        results[f"render_{kind}"] = evaluate([p[0] for p in pairs], [p[1] for p in pairs], model, camera)
+    for seed in DEMO_SEEDS[:1] if quick else DEMO_SEEDS:
+        if progress:
+            progress(f"tracking: rendering and tracking grasp demonstration {seed}")
+        pairs, camera = _demonstration(seed, model)
+        pairs = pairs[:n_frames]
+        results[f"trial_demo_{seed}"] = evaluate([p[0] for p in pairs], [p[1] for p in pairs], model, camera)
+    results.update(evaluate_samples(quick, progress))
     return results
 
 

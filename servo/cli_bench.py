@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import sys
+from pathlib import Path
 
 from . import bench
 
@@ -13,6 +14,8 @@ def register(sub) -> None:
                    help="comma-separated sections to run (default: all): "
                         + ", ".join(bench.SECTIONS) if bench.SECTIONS else "comma-separated sections")
     p.add_argument("--json", default=None, metavar="FILE", help="also write the results as JSON")
+    p.add_argument("--plots", default=None, metavar="DIR",
+                   help="folder for the sections' plots (default: beside --json, else none)")
     p.add_argument("--quick", action="store_true", help="fewer repetitions (smoke run)")
     p.set_defaults(func=run)
 
@@ -25,4 +28,8 @@ def run(args) -> int:
     if args.json:
         bench.write_json(results, args.json)
         print(f"wrote {args.json}")
+    plots = args.plots or (str(Path(args.json).resolve().parent) if args.json else None)
+    if plots:
+        for path in bench.write_plots(results, plots):
+            print(f"wrote {path}")
     return 0
