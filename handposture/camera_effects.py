@@ -67,7 +67,8 @@ class CameraEffects:
                                        f"{'> 0' if name in ('exposure', 'gamma') else '>= 0'}, got {value!r}")
         cast = np.asarray(self.cast_bgr, float)
         if cast.shape != (3,) or not np.all(np.isfinite(cast)) or np.any(cast <= 0):
-            raise HandPostureError(f"camera effect cast_bgr must be three positive gains, got {self.cast_bgr!r}")
+            raise HandPostureError(
+                f"camera effect cast_bgr must be three positive gains, got {self.cast_bgr!r}")
         if self.jpeg_quality is not None and not 1 <= int(self.jpeg_quality) <= 100:
             raise HandPostureError(f"camera effect jpeg_quality must be 1..100, got {self.jpeg_quality!r}")
 
