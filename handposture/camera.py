@@ -20,6 +20,7 @@ Longer coefficient vectors (thin prism, tilt) are delegated to ``cv2.projectPoin
 
 from __future__ import annotations
 
+import math
 import os
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -92,6 +93,7 @@ class PinholeCamera:
             )
         object.__setattr__(self, "width_px", int(self.width_px))
         object.__setattr__(self, "height_px", int(self.height_px))
+        self._check_no_fold()
         if self.transform_camera_to_world is not None:
             T = _as_matrix(self.transform_camera_to_world, (4, 4), "camera_pose")
             if not np.allclose(T[3], [0, 0, 0, 1]):
@@ -102,6 +104,32 @@ class PinholeCamera:
                     "rotation part is not a proper rotation (orthonormal, det +1)", key="camera_pose"
                 )
             object.__setattr__(self, "transform_camera_to_world", T)
+
+    def _check_no_fold(self) -> None:
+        """Refuse distortion coefficients that fold the image: along each ray towards an image corner,
+        the distorted radius must keep growing until it reaches the corner (else two directions of
+        sight land on one pixel, and undistortion has no unique answer)."""
+        if not self.has_distortion:
+            return
+        K = self.camera_matrix
+        corners = np.array([[0.0, 0.0], [self.width_px - 1.0, 0.0], [0.0, self.height_px - 1.0],
+                            [self.width_px - 1.0, self.height_px - 1.0]])
+        yd = (corners[:, 1] - K[1, 2]) / K[1, 1]
+        xd = (corners[:, 0] - K[0, 2] - K[0, 1] * yd) / K[0, 0]
+        steps = np.linspace(0.0, 4.0, 801)[:, None]  # up to 4x the corner's distorted radius
+        for x, y in zip(xd, yd, strict=True):
+            reach = math.hypot(x, y)
+            if reach == 0.0:
+                continue
+            ray = self.distort_normalized(steps * np.array([x, y]))
+            r = np.hypot(ray[:, 0], ray[:, 1])
+            grows = np.diff(r) > 0
+            stop = int(np.argmin(grows)) if not grows.all() else len(grows)
+            if r[: stop + 1].max() < reach:
+                raise CalibrationError(
+                    f"the coefficients fold the image: the distorted radius stops growing at "
+                    f"{r[: stop + 1].max():.3f} before the image corner's {reach:.3f} (normalised); "
+                    "recalibrate, or fix the signs of the coefficients", key="distortion_coefficients")
 
     # ------------------------------------------------------------------ properties
     @property

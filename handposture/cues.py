@@ -40,7 +40,7 @@ from dataclasses import dataclass, field
 import cv2
 import numpy as np
 
-from .errors import TrackingError
+from .color_model import CueColors, cue_colors
 from .model import FINGER_NAMES, HandModel
 
 #: Blobs scoring below this are rejected.
@@ -48,100 +48,6 @@ MIN_SCORE = 0.15
 
 #: Cue order of a :class:`CueSet`: the three palm dots, then the five tips thumb..little.
 CUE_ORDER: tuple[str, ...] = ("palm0", "palm1", "palm2") + FINGER_NAMES
-
-
-def _hsv(rgb: np.ndarray) -> np.ndarray:
-    bgr = np.uint8([[np.clip(np.round(np.asarray(rgb, float)[::-1]), 0, 255)]])
-    return cv2.cvtColor(bgr, cv2.COLOR_BGR2HSV)[0, 0].astype(float)
-
-
-def _hue_distance(a: float, b: float) -> float:
-    d = abs(a - b) % 180.0
-    return min(d, 180.0 - d)
-
-
-@dataclass(frozen=True)
-class CueColors:
-    """Segmentation thresholds derived from the model's colours (OpenCV HSV units).
-
-    Attributes
-    ----------
-    tip_ranges:
-        Per tip, a tuple of one or two ``(lower, upper)`` HSV bounds for ``cv2.inRange`` (two when
-        the hue interval wraps past 0, as for red).
-    tip_hue, tip_tolerance:
-        Per tip, hue centre and half-width (0..180 scale).
-    white_max_saturation, white_seed_value, min_value:
-        Palm-dot thresholds and the darkest pixel any cue may have.
-    glove_value:
-        The glove's V, the darkness expected around a palm dot.
-    """
-
-    tip_ranges: tuple
-    tip_hue: np.ndarray
-    tip_tolerance: np.ndarray
-    white_max_saturation: float
-    white_seed_value: float
-    min_value: float
-    glove_value: float
-
-
-def cue_colors(model: HandModel, path: str | None = None) -> CueColors:
-    """Thresholds from the model's colours; raises :class:`TrackingError` for colours that cannot work.
-
-    The tip colours must be saturated (S >= 35 %) and their hues at least 12 degrees apart, the
-    palm markers nearly white (S <= 25 %, V >= 60 %), and the glove darker than half the markers.
-    """
-    where = f"{path}: " if path else ""
-    tips = [_hsv(f.tip_color_rgb) for f in model.fingers]
-    marker = _hsv(model.marker_color_rgb)
-    glove = _hsv(model.glove_color_rgb)
-    for f, hsv in zip(model.fingers, tips, strict=True):
-        if hsv[1] < 0.35 * 255:
-            raise TrackingError(
-                f"{where}key 'fingers.{f.name}.tip_color': colour {f.tip_color_rgb.astype(int).tolist()} "
-                f"is too grey (saturation {hsv[1] / 2.55:.0f} %) to be segmented by hue; "
-                "use a saturated colour (>= 35 %)")
-        if hsv[2] < 0.3 * 255:
-            raise TrackingError(
-                f"{where}key 'fingers.{f.name}.tip_color': colour is too dark to tell from the glove")
-    tol = []
-    for i, (f, hsv) in enumerate(zip(model.fingers, tips, strict=True)):
-        others = [_hue_distance(hsv[0], o[0]) for j, o in enumerate(tips) if j != i]
-        nearest = min(others)
-        if nearest < 6.0:
-            j = [k for k in range(5) if k != i][int(np.argmin(others))]
-            raise TrackingError(
-                f"{where}keys 'fingers.{f.name}.tip_color' and 'fingers.{FINGER_NAMES[j]}.tip_color': "
-                f"hues are only {2 * nearest:.0f} degrees apart; tip colours must differ by >= 12 degrees "
-                "of hue so that each tip can be told from the others")
-        tol.append(min(0.45 * nearest, 12.0))
-    if marker[1] > 0.25 * 255 or marker[2] < 0.6 * 255:
-        raise TrackingError(
-            f"{where}key 'palm.marker_color': {model.marker_color_rgb.astype(int).tolist()} is not "
-            "white enough (needs saturation <= 25 % and value >= 60 %) to be told from the tips")
-    if glove[2] > 0.5 * marker[2]:
-        raise TrackingError(
-            f"{where}key 'glove.color': the glove must be dark (value below half the markers') so "
-            "the white dots and the tips stand out against it")
-    ranges = []
-    for hsv, t in zip(tips, tol, strict=True):
-        s_min = max(70.0, 0.45 * hsv[1])
-        lo, hi = hsv[0] - t, hsv[0] + t
-        parts = []
-        if lo < 0:
-            parts.append(((0, s_min, 25), (hi, 255, 255)))
-            parts.append(((180 + lo, s_min, 25), (180, 255, 255)))
-        elif hi > 179:
-            parts.append(((lo, s_min, 25), (180, 255, 255)))
-            parts.append(((0, s_min, 25), (hi - 180, 255, 255)))
-        else:
-            parts.append(((lo, s_min, 25), (hi, 255, 255)))
-        ranges.append(tuple((np.array(a, float), np.array(b, float)) for a, b in parts))
-    return CueColors(
-        tip_ranges=tuple(ranges), tip_hue=np.array([h[0] for h in tips]), tip_tolerance=np.array(tol),
-        white_max_saturation=70.0, white_seed_value=max(0.78 * marker[2], glove[2] + 60),
-        min_value=25.0, glove_value=float(glove[2]))
 
 
 # ---------------------------------------------------------------------- results
@@ -162,6 +68,9 @@ class CueSet:
         Shape (8,), equivalent radius ``sqrt(area / pi)`` of the blob (NaN when not seen).
     full_frame:
         Whether the whole frame was searched for this frame.
+    palm_candidates_px, palm_candidate_radius_px:
+        After a whole-frame search, every palm-dot blob found, (n, 2) and (n,), best first (the
+        three in ``uv_px`` are the likeliest triple among them); None otherwise.
     """
 
     uv_px: np.ndarray
@@ -169,6 +78,8 @@ class CueSet:
     confidence: np.ndarray
     radius_px: np.ndarray
     full_frame: bool = False
+    palm_candidates_px: np.ndarray | None = None
+    palm_candidate_radius_px: np.ndarray | None = None
 
     @property
     def palm_uv_px(self) -> np.ndarray:
@@ -285,9 +196,31 @@ class CueDetector:
             mask |= cv2.inRange(hsv, parts[1][0], parts[1][1])
         return mask
 
-    def _white_mask(self, hsv: np.ndarray) -> np.ndarray:
+    def _white_mask(self, hsv: np.ndarray, radius: float, contrast: bool) -> np.ndarray:
+        """Palm-dot seed pixels of a window: unsaturated and bright for this scene, or a bright spot
+        on its surround (white top-hat, see :mod:`handposture.color_model`).
+
+        The top-hat's square is wider than a dot (``2.5 r``, or 4 % of the image width when the
+        dot's size is not known), so the opening keeps the glove's and the background's level and
+        removes the dots. The contrast a seed needs is the scene's ``C_min``, or 40 % of the
+        strongest unsaturated spot of the window, whichever is larger (noise alone never seeds).
+        With ``contrast`` False, the scene's brightness threshold alone.
+        """
         c = self.colors
-        return cv2.inRange(hsv, (0, 0, c.white_seed_value), (180, c.white_max_saturation, 255))
+        mask = cv2.inRange(hsv, (0, 0, c.white_seed_value), (180, c.white_max_saturation, 255))
+        if not contrast:
+            return mask
+        side = 2.5 * radius if math.isfinite(radius) and radius > 0 else 0.04 * self.width
+        k = 2 * int(math.ceil(side / 2.0)) + 1
+        if min(hsv.shape[:2]) <= k:
+            return mask
+        value = np.ascontiguousarray(hsv[..., 2])
+        tophat = cv2.morphologyEx(value, cv2.MORPH_TOPHAT, cv2.getStructuringElement(cv2.MORPH_RECT, (k, k)))
+        low_s = cv2.inRange(hsv, (0, 0, c.min_value), (180, c.white_max_saturation, 255))
+        peak = cv2.minMaxLoc(tophat, low_s)[1] if cv2.countNonZero(low_s) else 0.0
+        thr = max(c.white_min_contrast, 0.4 * peak)
+        spots = cv2.threshold(tophat, math.ceil(thr) - 1, 255, cv2.THRESH_BINARY)[1]
+        return mask | (spots & low_s)
 
     def _blobs(self, mask: np.ndarray, offset: tuple[int, int], predicted: np.ndarray | None,
                radius: float, window: float, hsv: np.ndarray | None = None,
@@ -366,7 +299,6 @@ class CueDetector:
         dark ring a dot sits in surrounds the touching pair, not each dot).
         """
         out = []
-        seed_v = self.colors.white_seed_value
         for j in range(1, stats.shape[0]):
             x, y, w, h, area = (int(v) for v in stats[j, :5])
             box = (x, y, w, h)
@@ -380,6 +312,8 @@ class CueDetector:
             val = hsv[y:y + h, x:x + w, 2]
             vals = np.where(comp, val, 0)
             peak = float(vals.max())
+            # Seeds found by contrast may be darker than the scene's seed level.
+            seed_v = min(self.colors.white_seed_value, float(val[comp].min()))
             big = expected * 4.0 if expected is not None else 0.02 * self.width * self.height
             if area > big:
                 # A bright background the dot touches: keep only the dot-sized cores brighter
@@ -473,7 +407,7 @@ class CueDetector:
             r0 = float(ring[k])
             floor = r0 + (pos - k) * (float(ring[min(k + 1, ring.size - 1)]) - r0)
             peak = float(val.max())
-            if peak - floor < 40:
+            if peak - floor < min(40.0, 0.3 * self.colors.dot_contrast):
                 return None
             thr = floor + 0.25 * (peak - floor)
             # val >= thr and S <= S_max + 30, in one inRange (integer V: val >= ceil(thr)).
@@ -565,9 +499,16 @@ class CueDetector:
                     return []
             hsv = self.window_hsv(image_bgr, (u0, v0, u1, v1), shared)
             origin = (u0, v0)
-        blobs = self._blobs(self._white_mask(hsv), origin, predicted, radius,
-                            half if half is not None else float(self.width), hsv=hsv, white=True,
-                            max_blobs=max(max_blobs, 8))
+        # The scene's brightness threshold first; where it finds fewer dots than are looked for (a
+        # darker scene than the colour model knows, a dot dimmed by compression), bright spots on
+        # their surround as well.
+        wanted = 3 if predicted is None else len(np.asarray(predicted, float).reshape(-1, 2))
+        win = half if half is not None else float(self.width)
+        for contrast in (False, True):
+            blobs = self._blobs(self._white_mask(hsv, radius, contrast), origin, predicted, radius, win,
+                                hsv=hsv, white=True, max_blobs=max(max_blobs, 8))
+            if len(blobs) >= wanted:
+                break
         org = np.array(origin, float)
         ox, oy = float(org[0]), float(org[1])
         centres = [(float(b.uv[0]) - ox, float(b.uv[1]) - oy) for b in blobs]
@@ -661,6 +602,7 @@ class CueTracker:
         conf = np.zeros(8)
         rad = np.full(8, np.nan)
         full_frame = False
+        candidates = None
         shared = None  # HSV of a region converted once for several windows
         # ---------------- palm dots
         palm_pred = pred[:3]
@@ -697,6 +639,8 @@ class CueTracker:
                 blobs = d.find_whites(image_bgr, None, r_palm, None, max_blobs=6, shared=shared)
                 uv[:3], conf[:3], rad[:3] = np.nan, 0.0, np.nan
                 if len(blobs) >= 3:
+                    candidates = (np.array([b.uv for b in blobs]),
+                                  np.sqrt(np.array([b.area for b in blobs]) / np.pi))
                     triple = self._best_triple(blobs)
                     pts = np.array([b.uv for b in triple])
                     prev = self.last[:3] if np.all(self.lost[:3] < 3) else None
@@ -737,7 +681,8 @@ class CueTracker:
         self.last = np.where(seen[:, None], uv, self.last)
         self.radius = np.where(seen, rad, self.radius)
         self.lost = np.where(seen, 0, np.minimum(self.lost + 1, 1000))
-        return CueSet(uv, seen, np.where(seen, conf, 0.0), rad, full_frame)
+        return CueSet(uv, seen, np.where(seen, conf, 0.0), rad, full_frame,
+                      *(candidates if candidates is not None else (None, None)))
 
     @staticmethod
     def _assign(predicted: np.ndarray, have: np.ndarray, blobs: list[_Blob], gate: float

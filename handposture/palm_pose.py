@@ -336,3 +336,4 @@ def choose_solution(solutions: list[PalmPoseSolution], previous_rotation: np.nda
     if tip_scores is not None and len(solutions) > 1:
         return int(np.argmin(tip_scores))
     return 0
+

@@ -14,11 +14,13 @@ from __future__ import annotations
 
 import itertools
 import math
+from typing import NamedTuple
 
 import numpy as np
 
 from .camera import PinholeCamera
-from .cues import CuePrediction, CueSet, CueTracker, cue_colors
+from .color_model import ColorAdapter, cue_colors
+from .cues import CuePrediction, CueSet, CueTracker
 from .errors import TrackingError
 from .fingers import FingerSolver
 from .kinematics import finger_points_hand
@@ -41,6 +43,19 @@ REACQUIRE_FRAMES = 3
 
 #: Score (see :meth:`HandTracker._pose_score`) by which another hypothesis must beat the tracked one.
 SWITCH_MARGIN = 1.0
+
+#: Most palm-dot candidates whose triples are tried at an acquisition (6: 20 triples).
+MAX_CANDIDATES = 6
+
+
+
+class PalmHypothesis(NamedTuple):
+    """A wrist pose for a labelled triple of palm-dot blobs, with its score (lower is better)."""
+
+    score: float
+    pose: WristPose
+    palm_uv_px: np.ndarray
+    palm_radius_px: np.ndarray
 
 
 class HandPointsFK:
@@ -137,8 +152,8 @@ class HandTracker:
     def __init__(self, model: HandModel, camera: PinholeCamera, smoothing: bool = True):
         self.model = model
         self.camera = camera
-        self.colors = cue_colors(model)
-        self.cues = CueTracker(model, camera.image_size, self.colors)
+        self.colors = ColorAdapter(cue_colors(model))
+        self.cues = CueTracker(model, camera.image_size, self.colors.colors)
         self.fingers = FingerSolver(model, rest_weight=1.0)
         self.thumb = ThumbSolver(model)
         self.occlusion = OcclusionModel(model)
@@ -202,44 +217,68 @@ class HandTracker:
                                                                cues.tip_uv_px, seen)
         return score + (0.0 if facing else 100.0)
 
-    def _hypotheses(self, cues: CueSet) -> list[tuple[float, WristPose, np.ndarray]]:
-        """Wrist poses with no history: every labelling of the dots, both solutions each, best first.
+    def _triples(self, cues: CueSet) -> list[tuple[np.ndarray, np.ndarray, float]]:
+        """Candidate palm-dot triples ``(uv (3, 2), radius (3,), handicap)``: the cues' own, and after
+        a whole-frame search every other triple of the best :data:`MAX_CANDIDATES` blobs whose sizes
+        agree within a factor 2."""
+        own = (cues.palm_uv_px, cues.radius_px[:3], 0.0)
+        if cues.palm_candidates_px is None or len(cues.palm_candidates_px) <= 3:
+            return [own]
+        uv, rad = cues.palm_candidates_px[:MAX_CANDIDATES], cues.palm_candidate_radius_px[:MAX_CANDIDATES]
+        own_set = {tuple(np.round(p, 6)) for p in cues.palm_uv_px}
+        out = [own]
+        for tri in itertools.combinations(range(len(uv)), 3):
+            r = rad[list(tri)]
+            if {tuple(np.round(uv[j], 6)) for j in tri} != own_set and np.max(r) <= 2.0 * np.min(r):
+                out.append((uv[list(tri)], r, 0.0))
+        return out
+
+    def _hypotheses(self, cues: CueSet) -> list[PalmHypothesis]:
+        """Wrist poses with no history, best first: every candidate triple of dots (:meth:`_triples`;
+        a highlight or a white spot of the background may have been taken for a dot), every
+        labelling of its dots and both P3P solutions of each, scored on the seen tips.
 
         All six labellings are tried (not only those with the model's winding): near edge-on views
         the image triangle's winding is not reliable.
         """
-        out = []
-        for perm in itertools.permutations(range(3)):
-            order = np.array(perm)
-            try:
-                sols = palm_pose_solutions(self.camera, self.model.markers_hand_m, cues.palm_uv_px[order])
-            except TrackingError:
-                continue
-            for sol in sols:
-                out.append((self._pose_score(sol.pose, cues, full=False), sol.pose, order))
-        if out and all(not math.isfinite(h[0]) for h in out):
+        return self._score_triples(cues, self._triples(cues))
+
+    def _score_triples(self, cues: CueSet, triples: list) -> list[PalmHypothesis]:
+        """:class:`PalmHypothesis` of every labelling and P3P solution of ``triples``, best first."""
+        out, turned = [], []
+        for uv, rad, handicap in triples:
+            for perm in itertools.permutations(range(3)):
+                order = list(perm)
+                try:
+                    sols = palm_pose_solutions(self.camera, self.model.markers_hand_m, uv[order])
+                except TrackingError:
+                    continue
+                for sol in sols:
+                    score = self._pose_score(sol.pose, cues, full=False)
+                    h = PalmHypothesis(score + handicap, sol.pose, uv[order], rad[order])
+                    (out if math.isfinite(score) else turned).append(h)
+        if not out:
             # Every pose turned away: rank them by the tips after all.
-            out = [(self._pose_score(p, cues), p, o) for _, p, o in out]
-        out.sort(key=lambda h: h[0])
+            out = [h._replace(score=self._pose_score(h.pose, cues)) for h in turned]
+        out.sort(key=lambda h: h.score)
         return out
 
-    def _acquire(self, cues: CueSet) -> tuple[WristPose, np.ndarray]:
-        """Wrist pose with no history (the best of :meth:`_hypotheses`) and the dots' labelling."""
+    def _acquire(self, cues: CueSet) -> PalmHypothesis:
+        """The best of :meth:`_hypotheses`: wrist pose with no history, and the labelled dots."""
         hyps = self._hypotheses(cues)
         if not hyps:
             raise TrackingError("no wrist pose fits the palm dots")
-        return hyps[0][1], hyps[0][2]
+        return hyps[0]
 
-    def _relabel(self, cues: CueSet, order: np.ndarray) -> CueSet:
-        if np.array_equal(order, np.arange(3)):
+    def _adopt(self, cues: CueSet, hyp: PalmHypothesis) -> CueSet:
+        """The cues with the hypothesis' palm dots (and the cue tracker's palm state moved to them)."""
+        if np.array_equal(hyp.palm_uv_px, cues.palm_uv_px):
             return cues
-        uv = cues.uv_px.copy()
-        uv[:3] = cues.palm_uv_px[order]
-        for name in ("last", "velocity", "radius", "lost"):
-            arr = getattr(self.cues, name)
-            arr[:3] = arr[:3][order]
-        self.cues.last[:3] = uv[:3]
-        return CueSet(uv, cues.seen, cues.confidence, cues.radius_px, cues.full_frame)
+        uv, rad = cues.uv_px.copy(), cues.radius_px.copy()
+        uv[:3], rad[:3] = hyp.palm_uv_px, hyp.palm_radius_px
+        self.cues.last[:3], self.cues.radius[:3] = uv[:3], rad[:3]
+        self.cues.velocity[:3], self.cues.lost[:3] = 0.0, 0
+        return CueSet(uv, cues.seen, cues.confidence, rad, cues.full_frame)
 
     # -------------------------------------------------------------- main
     def lost(self, frame: int, time_s: float, reason: str, cues: CueSet | None = None) -> TrackFrame:
@@ -268,8 +307,8 @@ class HandTracker:
         warnings: list[str] = []
         try:
             if pred is None:
-                wrist, order = self._acquire(cues)
-                cues = self._relabel(cues, order)
+                hyp = self._acquire(cues)
+                wrist, cues = hyp.pose, self._adopt(cues, hyp)
                 q_pred = None
                 self.since_acquired = 0
                 self.unreachable_frames = 0
@@ -286,9 +325,9 @@ class HandTracker:
                     # Scores are >= 0: a tracked pose scoring under the margin cannot be beaten.
                     current = self._pose_score(wrist, cues)
                     hyps = self._hypotheses(cues) if current > SWITCH_MARGIN else []
-                    if hyps and hyps[0][0] < current - SWITCH_MARGIN:
-                        wrist = hyps[0][1]
-                        cues = self._relabel(cues, hyps[0][2])
+                    if hyps and hyps[0].score < current - SWITCH_MARGIN:
+                        wrist = hyps[0].pose
+                        cues = self._adopt(cues, hyps[0])
                         q_pred = None
                         self.smoother.reset()
                         self.since_acquired = 0
@@ -325,6 +364,10 @@ class HandTracker:
                 occluded.append(FINGER_NAMES[k])
                 if not res.hidden:
                     warnings.append(f"{FINGER_NAMES[k]} tip not seen but not hidden by the hand model")
+        if not unreachable.size and self.since_acquired >= CONFIRM_FRAMES:
+            # A confident frame (every seen tip in reach, the palm hypothesis confirmed): the
+            # scene's exposure and the cue colours are re-estimated on it.
+            self.cues.detector.colors = self.colors.update(image_bgr, cues.uv_px, cues.radius_px, cues.seen)
         raw = HandPosture(WristPose(R, t), q)
         smoothed = self.smoother.update(raw, time_s)
         out = smoothed if self.smoothing else raw

@@ -92,3 +92,20 @@ def test_bad_calibrations_name_the_key(tmp_path):
     path.write_text("{{{{ not yaml")
     with pytest.raises(CalibrationError):
         load_calibration(path)
+
+
+def test_distortion_that_folds_the_image_is_refused():
+    """r_d = r (1 + k1 r^2) peaks at r = 1/sqrt(-3 k1), r_d = 2/3 of that: k1 = -1.5 stops at 0.314,
+    short of a 640x480 f = 620 corner (0.644); the samples' k1 = -0.25, k2 = 0.08 at 1280x720 is fine."""
+    import numpy as np
+    import pytest
+
+    from handposture.camera import PinholeCamera
+    from handposture.errors import CalibrationError
+
+    K = np.array([[620.0, 0, 319.5], [0, 620, 239.5], [0, 0, 1]])
+    with pytest.raises(CalibrationError, match=r"fold the image.*0\.314.*0\.644"):
+        PinholeCamera(K, np.array([-1.5, 0, 0, 0, 0]), 640, 480)
+    PinholeCamera(K, np.array([-0.35, 0, 0, 0, 0]), 640, 480)
+    K2 = np.array([[1000.0, 0, 645], [0, 1000, 355], [0, 0, 1]])
+    PinholeCamera(K2, np.array([-0.25, 0.08, 0, 0, 0]), 1280, 720)
