@@ -285,6 +285,14 @@ class PinholeCamera:
 
 # ---------------------------------------------------------------------- files
 def _read_matrix(fs: cv2.FileStorage, key: str, path: str, required: bool = True):
+    """The matrix under ``key`` (a number gives a 1x1 matrix), or None when it is absent and optional.
+
+    Raises
+    ------
+    CalibrationError
+        If the key is missing but required, or is not a well-formed ``!!opencv-matrix`` (a plain list,
+        rows x cols that disagree with the data, negative sizes, an unknown ``dt``).
+    """
     node = fs.getNode(key)
     if node.empty():
         if required:
@@ -292,10 +300,68 @@ def _read_matrix(fs: cv2.FileStorage, key: str, path: str, required: bool = True
         return None
     if node.isInt() or node.isReal():
         return np.array([[node.real()]])
-    mat = node.mat()
+    if not node.isMap():
+        raise CalibrationError(
+            "is not an !!opencv-matrix (a plain list or text); write it as an !!opencv-matrix with "
+            "rows, cols, dt and data (io-formats.md)", key, path)
+    _check_matrix_size(node, key, path)
+    try:
+        mat = node.mat()
+    except cv2.error as exc:
+        raise CalibrationError(
+            f"is not a well-formed !!opencv-matrix ({_cv_detail(exc)}); check its dt (d for double) "
+            "and data", key, path) from None
     if mat is None:
         raise CalibrationError("is not an !!opencv-matrix", key, path)
     return np.asarray(mat, dtype=float)
+
+
+def _check_matrix_size(node, key: str, path: str) -> None:
+    """Refuse rows or cols that are not positive integers, or that disagree with the data's length."""
+    sizes = []
+    for name in ("rows", "cols"):
+        sub = node.getNode(name)
+        value = sub.real() if sub.isInt() or sub.isReal() else None
+        if value is None or value != int(value) or value < 1:
+            shown = "missing" if value is None else f"{value:g}"
+            raise CalibrationError(f"{name} must be a positive integer, got {shown}", key, path)
+        sizes.append(int(value))
+    data = node.getNode("data")
+    count = data.size() if data.isSeq() else None
+    if count is not None and count != sizes[0] * sizes[1]:
+        raise CalibrationError(
+            f"rows x cols = {sizes[0]}x{sizes[1]} = {sizes[0] * sizes[1]} values, but data holds "
+            f"{count}; make them agree", key, path)
+
+
+def _cv_detail(exc: BaseException) -> str:
+    """The last line of an OpenCV error message, without the source file and line."""
+    text = str(exc).strip()
+    last = text.splitlines()[-1].strip() if text else type(exc).__name__
+    return last.split(" error: ", 1)[-1]
+
+
+#: How far the principal point may lie outside the image, in image sizes (one image size each side).
+PRINCIPAL_POINT_MARGIN_IMAGES = 1.0
+
+
+def check_principal_point(K: np.ndarray, width_px: int, height_px: int, path: str | None = None) -> None:
+    """Refuse a principal point farther than :data:`PRINCIPAL_POINT_MARGIN_IMAGES` image sizes outside
+    the image (a real lens has it near the image centre; far off, it is a typo or a wrong unit).
+
+    Raises
+    ------
+    CalibrationError
+        Naming ``camera_matrix`` and the allowed range.
+    """
+    m = PRINCIPAL_POINT_MARGIN_IMAGES
+    for value, size, name in ((K[0, 2], width_px, "cx"), (K[1, 2], height_px, "cy")):
+        lo, hi = -m * size, (1 + m) * size
+        if not lo <= value <= hi:
+            raise CalibrationError(
+                f"principal point {name} = {value:g} px lies far outside the {width_px}x{height_px} "
+                f"image; it must lie within the image or within one image size of it "
+                f"({lo:g}..{hi:g} px); check the calibration", "camera_matrix", path)
 
 
 def load_calibration(path: str | os.PathLike) -> PinholeCamera:
@@ -315,9 +381,8 @@ def load_calibration(path: str | os.PathLike) -> PinholeCamera:
     try:
         fs = cv2.FileStorage(path, cv2.FILE_STORAGE_READ)
     except (cv2.error, SystemError) as exc:
-        detail = str(exc).strip().splitlines()[-1] if str(exc).strip() else type(exc).__name__
         raise CalibrationError(
-            f"cannot be parsed as OpenCV FileStorage YAML ({detail})", path=path
+            f"cannot be parsed as OpenCV FileStorage YAML ({_cv_detail(exc)})", path=path
         ) from None
     if not fs.isOpened():
         raise CalibrationError("cannot be opened as OpenCV FileStorage YAML", path=path)
@@ -344,9 +409,11 @@ def load_calibration(path: str | os.PathLike) -> PinholeCamera:
     finally:
         fs.release()
     try:
-        return PinholeCamera(K, dist.ravel(), size[0], size[1], pose)
+        camera = PinholeCamera(K, dist.ravel(), size[0], size[1], pose)
     except CalibrationError as exc:
         raise CalibrationError(str(exc), path=path) from None
+    check_principal_point(camera.camera_matrix, camera.width_px, camera.height_px, path)
+    return camera
 
 
 def save_calibration(camera: PinholeCamera, path: str | os.PathLike) -> None:

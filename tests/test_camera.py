@@ -109,3 +109,35 @@ def test_distortion_that_folds_the_image_is_refused():
     PinholeCamera(K, np.array([-0.35, 0, 0, 0, 0]), 640, 480)
     K2 = np.array([[1000.0, 0, 645], [0, 1000, 355], [0, 0, 1]])
     PinholeCamera(K2, np.array([-0.25, 0.08, 0, 0, 0]), 1280, 720)
+
+
+K_DATA = "800., 0., 320., 0., 800., 240., 0., 0., 1."
+
+
+@pytest.mark.parametrize("camera_matrix, words", [
+    (f"[ {K_DATA} ]", "not an !!opencv-matrix"),
+    (MAT.format(r=3, c=4, d=K_DATA), "3x4 = 12 values, but data holds 9"),
+    (MAT.format(r=-3, c=3, d=K_DATA), "rows must be a positive integer, got -3"),
+    (MAT.format(r=3, c=3, d=K_DATA).replace("dt: d", "dt: q"), "check its dt"),
+    (MAT.format(r=3, c=3, d=K_DATA).replace("dt: d", "dt: 7"), "check its dt"),
+])
+def test_malformed_opencv_matrix_is_a_calibration_error(tmp_path, camera_matrix, words):
+    """Issue 14: cv2.error from node.mat() escaped as a traceback."""
+    path = _calib(tmp_path, f"image_width: 640\nimage_height: 480\ncamera_matrix: {camera_matrix}\n")
+    with pytest.raises(CalibrationError, match="camera_matrix") as info:
+        load_calibration(path)
+    assert words in str(info.value)
+    assert str(path) in str(info.value)
+
+
+@pytest.mark.parametrize("cx, cy, ok", [(50000.0, 240.0, False), (320.0, -600.0, False),
+                                        (-600.0, 240.0, True), (1200.0, 900.0, True)])
+def test_principal_point_must_lie_near_the_image(tmp_path, cx, cy, ok):
+    """Issue 14: a principal point at 50000 px tracked '10 of 10' with the wrist 27 m off."""
+    k = MAT.format(r=3, c=3, d=f"800., 0., {cx}, 0., 800., {cy}, 0., 0., 1.")
+    path = _calib(tmp_path, f"image_width: 640\nimage_height: 480\ncamera_matrix: {k}")
+    if ok:
+        assert load_calibration(path).cx == cx
+        return
+    with pytest.raises(CalibrationError, match="principal point .* outside the 640x480 image"):
+        load_calibration(path)
