@@ -123,20 +123,27 @@ class TrackFrame:
 
         if not isinstance(obj, dict):
             raise bad("expected a JSON object")
-        try:
-            frame = int(obj["frame"])
-            time_s = float(obj.get("time", math.nan))
-            ok = bool(obj["ok"])
-        except (KeyError, TypeError, ValueError) as exc:
-            raise bad(f"missing or bad 'frame'/'ok' field ({exc})") from None
+        frame = obj.get("frame")
+        if isinstance(frame, bool) or not isinstance(frame, int):
+            raise bad(f"missing or bad 'frame' field: expected an integer, got {frame!r}")
+        time_s = obj.get("time", math.nan)
+        if time_s is None:
+            time_s = math.nan
+        if isinstance(time_s, bool) or not isinstance(time_s, int | float) or math.isinf(time_s):
+            raise bad(f"bad 'time' field: expected a finite number of seconds, got {time_s!r}")
+        time_s = float(time_s)
+        ok = obj.get("ok")
+        if not isinstance(ok, bool):
+            raise bad(f"missing or bad 'ok' field: expected true or false, got {ok!r}")
         posture = None
         try:
             if "wrist" in obj and obj["wrist"] is not None:
-                wrist = WristPose(np.array(obj["wrist"]["R"], float), np.array(obj["wrist"]["t"], float))
+                wrist = WristPose(_finite(obj["wrist"]["R"], "wrist.R", bad),
+                                  _finite(obj["wrist"]["t"], "wrist.t", bad))
                 ang = obj.get("angles_deg")
                 if ang is None:
                     raise bad("'wrist' given without 'angles_deg'")
-                q = np.radians([np.asarray(ang[n], float)[:3] for n in FINGER_NAMES])
+                q = np.radians([_finite(ang[n], f"angles_deg.{n}", bad)[:3] for n in FINGER_NAMES])
                 posture = HandPosture(wrist, q)
         except TrackFileError:
             raise
@@ -146,9 +153,10 @@ class TrackFrame:
             raise bad("an ok frame has no 'wrist'/'angles_deg'")
         try:
             points = obj.get("points")
-            points = None if points is None else np.array([points[n] for n in FINGER_NAMES], float)
+            points = None if points is None else np.array(
+                [_finite(points[n], f"points.{n}", bad) for n in FINGER_NAMES], float)
             markers = obj.get("palm_markers")
-            markers = None if markers is None else np.array(markers, float)
+            markers = None if markers is None else _finite(markers, "palm_markers", bad)
             cues = obj.get("cues") or {}
             palm = cues.get("palm") or [None, None, None]
             palm_px = np.array([_uv_from(uv) for uv in palm], float)
@@ -160,9 +168,20 @@ class TrackFrame:
                 reason=obj.get("reason"), visible=obj.get("visible"),
             )
         except TrackFileError as exc:
+            if str(exc).startswith(where):  # already names the line
+                raise
             raise bad(str(exc)) from None
         except Exception as exc:  # noqa: BLE001
             raise bad(f"bad 'points', 'palm_markers' or 'cues' ({type(exc).__name__}: {exc})") from None
+
+
+def _finite(value, name: str, bad) -> np.ndarray:
+    """``value`` as a float array; raises ``bad(...)`` naming the field if a number is NaN or infinite."""
+    array = np.array(value, float)
+    if not np.all(np.isfinite(array)):
+        raise bad(f"'{name}' holds a non-finite number (NaN or Infinity); a track's poses and points must "
+                  "be finite (write the frame as \"ok\": false if it has no posture)")
+    return array
 
 
 def _uv_or_none(uv: np.ndarray):
@@ -188,14 +207,21 @@ def read_track(path: str | os.PathLike) -> Iterator[TrackFrame]:
     path = Path(path)
     if not path.is_file():
         raise TrackFileError(f"{path}: track file not found; pass a posture track (.jsonl)")
-    with open(path, encoding="utf-8") as handle:
-        for number, line in enumerate(handle, start=1):
+    with open(path, "rb") as handle:
+        for number, raw in enumerate(handle, start=1):
+            try:
+                line = raw.decode("utf-8")
+            except UnicodeDecodeError:
+                raise TrackFileError(f"{path}:{number}: not UTF-8 text; a posture track is JSON Lines in "
+                                     "UTF-8 (handservo track writes one)") from None
             if not line.strip():
                 continue
             try:
                 obj = json.loads(line)
             except json.JSONDecodeError as exc:
                 raise TrackFileError(f"{path}:{number}: not valid JSON ({exc.msg})") from None
+            except RecursionError:
+                raise TrackFileError(f"{path}:{number}: not valid JSON (nested too deeply)") from None
             yield TrackFrame.from_json(obj, where=f"{path}:{number}: ")
 
 

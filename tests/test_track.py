@@ -51,3 +51,56 @@ def test_malformed_lines_are_named(tmp_path):
         load_track(path)
     with pytest.raises(TrackFileError, match="not found"):
         load_track(tmp_path / "nothing.jsonl")
+
+
+def _sample_lines(data_dir, count=3):
+    return [json.loads(line) for line in (data_dir / "sample_wave" / "truth.jsonl").read_text().splitlines()
+            [:count]]
+
+
+def _write(path, objects):
+    path.write_text("".join(json.dumps(o) + "\n" for o in objects))
+    return path
+
+
+@pytest.mark.parametrize("field, value, words", [
+    ("ok", "false", "bad 'ok' field: expected true or false, got 'false'"),
+    ("ok", 1, "bad 'ok' field"),
+    ("time", "soon", "bad 'time' field"),
+    ("time", float("inf"), "bad 'time' field"),
+    ("frame", "2", "bad 'frame' field"),
+])
+def test_bad_frame_ok_and_time_fields_are_named(tmp_path, data_dir, field, value, words):
+    """Issue 14: "ok": "false" counted as ok; a bad time was reported as a bad 'frame'/'ok' field."""
+    lines = _sample_lines(data_dir)
+    lines[1][field] = value
+    with pytest.raises(TrackFileError, match=":2: ") as info:
+        load_track(_write(tmp_path / "t.jsonl", lines))
+    assert words in str(info.value)
+    assert field != "time" or "'frame'" not in str(info.value)
+
+
+@pytest.mark.parametrize("where", ["wrist.t", "points.index", "wrist.R", "angles_deg.ring", "palm_markers"])
+def test_non_finite_poses_and_points_are_refused(tmp_path, data_dir, where):
+    """Issue 14: one NaN in a wrist translation or one Infinity in a tip crashed view --html."""
+    lines = _sample_lines(data_dir)
+    target = {"wrist.t": lambda o: o["wrist"]["t"], "wrist.R": lambda o: o["wrist"]["R"][1],
+              "points.index": lambda o: o["points"]["index"][3],
+              "angles_deg.ring": lambda o: o["angles_deg"]["ring"],
+              "palm_markers": lambda o: o["palm_markers"][2]}[where](lines[1])
+    target[0] = float("nan") if where == "wrist.t" else float("inf")
+    with pytest.raises(TrackFileError, match=rf"t.jsonl:2: '{where}' holds a non-finite number"):
+        load_track(_write(tmp_path / "t.jsonl", lines))
+
+
+def test_a_track_that_is_not_utf8_is_a_track_error(tmp_path, data_dir):
+    """Issue 14: UnicodeDecodeError from read_track (handservo servo had a traceback)."""
+    text = "".join(json.dumps(o) + "\n" for o in _sample_lines(data_dir))
+    path = tmp_path / "utf16.jsonl"
+    path.write_text(text, encoding="utf-16")
+    with pytest.raises(TrackFileError, match=r"utf16.jsonl:1: not UTF-8 text"):
+        load_track(path)
+    path = tmp_path / "binary.jsonl"
+    path.write_bytes(bytes(range(128, 256)) * 8)
+    with pytest.raises(TrackFileError, match=r"binary.jsonl:1: not UTF-8"):
+        load_track(path)
