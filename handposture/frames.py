@@ -58,7 +58,7 @@ class FrameSource:
             self.files = sorted(p for p in self.path.iterdir() if p.suffix.lower() in IMAGE_SUFFIXES)
             if not self.files:
                 raise VideoInputError(f"{self.path}: folder holds no PNG or JPEG images")
-            self.fps = float(fps or DEFAULT_FPS)
+            self.fps = DEFAULT_FPS if fps is None else float(fps)
             self.count = len(self.files)
         else:
             self.files = None
@@ -72,11 +72,14 @@ class FrameSource:
             cap.release()
             if not ok or first is None:
                 raise VideoInputError(f"{self.path}: the video has no decodable frame")
-            self.fps = float(fps or (video_fps if video_fps and video_fps > 0 else DEFAULT_FPS))
+            if fps is None:
+                fps = video_fps if video_fps and video_fps > 0 else DEFAULT_FPS
+            self.fps = float(fps)
             self.count = n if n > 0 else None
             self._check_size(first, 0)
-        if not self.fps > 0:
-            raise VideoInputError(f"frame rate must be positive, got {self.fps}")
+        if not 0 < self.fps < float("inf"):
+            raise VideoInputError(f"frame rate must be a positive number of frames per second, got "
+                                  f"{self.fps:g}; pass --fps with a positive value (e.g. 30)")
 
     def _check_size(self, image: np.ndarray, index: int) -> None:
         if self.expected_size is None:

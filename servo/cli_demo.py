@@ -19,6 +19,7 @@ from .cli_render import render_to_folder
 from .cli_track import track_to_file
 from .cli_trials import progress_bar
 from .compare import compare
+from .errors import UsageError
 from .trials import TrialConfig
 
 #: The default demonstration: a short random wandering of the hand.
@@ -41,6 +42,8 @@ def _fmt(value, unit: str, scale: float = 1.0, digits: int = 1) -> str:
 
 
 def run(args) -> int:
+    if args.trials < 1:
+        raise UsageError(f"--trials: must be at least 1, got {args.trials}")
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     written = render_to_folder(str(out / "glove"), DEMO_KIND, DEMO_FRAMES, DEMO_SEED, overwrite=True)

@@ -37,6 +37,10 @@ def trial_config(args) -> TrialConfig:
     features = tuple(f.strip() for f in args.features.split(",") if f.strip())
     if not features:
         raise UsageError("--features needs at least one point set, e.g. --features 2,3")
+    repeated = sorted({f for f in features if features.count(f) > 1})
+    if repeated:
+        raise UsageError(f"--features {args.features}: point set {', '.join(repeated)} is given more than "
+                         "once (it would count each seed twice); name each set once, e.g. --features 2,3")
     if args.n < 1:
         raise UsageError(f"--n must be at least 1, got {args.n}")
     cfg = TrialConfig(robot=args.robot, feature_sets=features, controller=args.controller,

@@ -56,3 +56,55 @@ def test_servo_refuses_a_string_ok(tmp_path, data_dir, capsys):
     track = _write(tmp_path / "t.jsonl", lines)
     assert main(["servo", str(track), "--out", str(tmp_path / "out")]) == 2
     _one_error_line(capsys, "t.jsonl:2", "'ok'", "true or false")
+
+
+@pytest.mark.parametrize("scheduler, words", [
+    ("notanaddress", "not an address"),
+    ("http://127.0.0.1:1", "'http' is not a Dask scheduler scheme"),
+    ("tcp://127.0.0.1:99999", "port number"),
+    ("tcp://:8786", "host"),
+])
+def test_trials_refuses_a_bad_scheduler_address(scheduler, words, capsys):
+    pytest.importorskip("dask.distributed")
+    assert main(["trials", "--n", "1", "--scheduler", scheduler]) == 2
+    _one_error_line(capsys, "--scheduler", words)
+
+
+def test_trials_refuses_a_feature_set_given_twice(capsys):
+    assert main(["trials", "--n", "1", "--features", "2,2"]) == 2
+    _one_error_line(capsys, "--features 2,2", "more than once")
+    assert main(["compare", "--n", "1", "--features", "3, 2,3", "--out", "unused"]) == 2
+    _one_error_line(capsys, "point set 3")
+
+
+@pytest.mark.parametrize("trials", ["0", "-1"])
+def test_demo_refuses_no_or_negative_trials(tmp_path, capsys, trials):
+    out = tmp_path / "demo"
+    assert main(["demo", "--trials", trials, "--out", str(out)]) == 2
+    _one_error_line(capsys, "--trials", "at least 1")
+    assert not out.exists()
+
+
+@pytest.mark.parametrize("args, words", [
+    (["--seed", "-1"], "--seed: must be a non-negative integer"),
+    (["--frames", "1000000000"], "more than the 36000-frame limit"),
+    (["--frames", "5", "--max-frames", "4"], "more than the 4-frame limit"),
+    (["--fps", "0"], "--fps"),
+    (["--fps", "inf"], "--fps"),
+])
+def test_render_refuses_up_front(tmp_path, capsys, args, words):
+    out = tmp_path / "seq"
+    assert main(["render", str(out)] + args) == 2
+    _one_error_line(capsys, words)
+    assert list(tmp_path.iterdir()) == []
+
+
+@pytest.mark.parametrize("fps", ["0", "-5"])
+def test_track_refuses_a_zero_or_negative_fps(tmp_path, data_dir, capsys, fps):
+    """Issue 14: --fps 0 became 30 silently while --fps -5 was refused."""
+    sample = data_dir / "sample_wave"
+    out = tmp_path / "t.jsonl"
+    assert main(["track", str(sample / "glove.mp4"), "--calib", str(sample / "calibration.yaml"),
+                 "--out", str(out), "--fps", fps]) == 2
+    _one_error_line(capsys, "frame rate must be a positive number", f"got {fps}")
+    assert list(tmp_path.iterdir()) == []
