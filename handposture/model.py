@@ -23,6 +23,19 @@ FINGER_NAMES: tuple[str, ...] = ("thumb", "index", "middle", "ring", "little")
 #: Names of the four points of a finger, in order.
 POINT_NAMES: tuple[str, ...] = ("O", "J1", "J2", "M")
 
+#: Range of each finger length ``d0..d3`` of a human hand, metres (a model file outside it is a typo
+#: or a unit mistake).
+LENGTH_RANGE_M: tuple[float, float] = (0.005, 0.150)
+
+#: Range of the marker, phalanx and tip radii, metres.
+RADIUS_RANGE_M: tuple[float, float] = (0.001, 0.030)
+
+#: Joint limits and rest abduction must lie within this range, degrees.
+ANGLE_RANGE_DEG: tuple[float, float] = (-180.0, 180.0)
+
+#: Largest distance of a palm marker from the hand frame's origin, metres.
+MAX_MARKER_DISTANCE_M: float = 0.25
+
 
 def _frozen(array: np.ndarray) -> np.ndarray:
     array = np.array(array, dtype=float)
@@ -169,7 +182,26 @@ def _number(value, dotted: str, path: str | None, positive: bool = False) -> flo
     return float(value)
 
 
+def _has_bool(value) -> bool:
+    """Whether a (nested) list holds a TOML boolean, which NumPy would read as 0 or 1."""
+    if isinstance(value, bool):
+        return True
+    return isinstance(value, list | tuple) and any(_has_bool(v) for v in value)
+
+
+def _in_range(value: float | np.ndarray, bounds: tuple[float, float], unit: str, what: str, dotted: str,
+              path: str | None) -> None:
+    """Refuse values outside ``bounds`` (the range of a human hand), naming the key and the range."""
+    array = np.asarray(value, dtype=float)
+    if np.any(array < bounds[0]) or np.any(array > bounds[1]):
+        shown = array.tolist() if array.ndim else float(array)
+        raise ModelFileError(f"{what} must lie within {bounds[0]:g}..{bounds[1]:g} {unit} (a human hand), "
+                             f"got {shown}; check the value and its unit", key=dotted, path=path)
+
+
 def _array(value, shape: tuple[int, ...], dotted: str, path: str | None) -> np.ndarray:
+    if _has_bool(value):
+        raise ModelFileError(f"expected numbers, got a boolean in {value!r}", key=dotted, path=path)
     try:
         array = np.array(value, dtype=float)
     except (TypeError, ValueError):
@@ -180,6 +212,12 @@ def _array(value, shape: tuple[int, ...], dotted: str, path: str | None) -> np.n
     if not np.all(np.isfinite(array)):
         raise ModelFileError("contains a non-finite value", key=dotted, path=path)
     return array
+
+
+def _radius(value, dotted: str, path: str | None) -> float:
+    radius = _number(value, dotted, path, positive=True)
+    _in_range(radius, RADIUS_RANGE_M, "m", "a radius", dotted, path)
+    return radius
 
 
 def _color(value, dotted: str, path: str | None) -> np.ndarray:
@@ -208,6 +246,8 @@ def hand_model_from_dict(data: dict, path: str | None = None) -> HandModel:
     glove = _get(data, "glove", "glove", path)
     fingers_table = _get(data, "fingers", "fingers", path)
     markers = _array(_get(palm, "markers", "palm.markers", path), (3, 3), "palm.markers", path)
+    _in_range(np.linalg.norm(markers, axis=1), (0.0, MAX_MARKER_DISTANCE_M), "m",
+              "each marker's distance from the hand frame's origin", "palm.markers", path)
     sides = [np.linalg.norm(markers[i] - markers[j]) for i, j in ((0, 1), (1, 2), (2, 0))]
     if min(sides) <= 0 or min(abs(a - b) for a, b in ((sides[0], sides[1]), (sides[1], sides[2]),
                                                      (sides[2], sides[0]))) < 1e-3:
@@ -224,12 +264,15 @@ def hand_model_from_dict(data: dict, path: str | None = None) -> HandModel:
         if np.any(lengths <= 0):
             raise ModelFileError(f"all lengths must be positive, got {lengths.tolist()}",
                                  key=f"{prefix}.lengths", path=path)
+        _in_range(lengths, LENGTH_RANGE_M, "m", "each length", f"{prefix}.lengths", path)
         abduction = _interval(_get(table, "abduction", f"{prefix}.abduction", path),
                               f"{prefix}.abduction", path)
+        _in_range(abduction, ANGLE_RANGE_DEG, "degrees", "the limits", f"{prefix}.abduction", path)
         flexion_raw = _get(table, "flexion", f"{prefix}.flexion", path)
         flexion = _array(flexion_raw, (2, 2), f"{prefix}.flexion", path)
         for k in range(2):
             _interval(flexion[k], f"{prefix}.flexion[{k}]", path)
+        _in_range(flexion, ANGLE_RANGE_DEG, "degrees", "the limits", f"{prefix}.flexion", path)
         rest = _number(_get(table, "rest_abduction", f"{prefix}.rest_abduction", path),
                        f"{prefix}.rest_abduction", path)
         if not abduction[0] <= rest <= abduction[1]:
@@ -242,15 +285,14 @@ def hand_model_from_dict(data: dict, path: str | None = None) -> HandModel:
     return HandModel(
         name=str(data.get("name", "unnamed hand")),
         markers_hand_m=markers,
-        marker_radius_m=_number(_get(palm, "marker_radius", "palm.marker_radius", path),
-                                "palm.marker_radius", path, positive=True),
+        marker_radius_m=_radius(_get(palm, "marker_radius", "palm.marker_radius", path),
+                                "palm.marker_radius", path),
         marker_color_rgb=_color(_get(palm, "marker_color", "palm.marker_color", path),
                                 "palm.marker_color", path),
         glove_color_rgb=_color(_get(glove, "color", "glove.color", path), "glove.color", path),
-        phalanx_radius_m=_number(_get(glove, "phalanx_radius", "glove.phalanx_radius", path),
-                                 "glove.phalanx_radius", path, positive=True),
-        tip_radius_m=_number(_get(glove, "tip_radius", "glove.tip_radius", path),
-                             "glove.tip_radius", path, positive=True),
+        phalanx_radius_m=_radius(_get(glove, "phalanx_radius", "glove.phalanx_radius", path),
+                                 "glove.phalanx_radius", path),
+        tip_radius_m=_radius(_get(glove, "tip_radius", "glove.tip_radius", path), "glove.tip_radius", path),
         fingers=tuple(fingers),
     )
 

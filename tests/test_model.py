@@ -78,3 +78,34 @@ def test_not_toml_and_missing_file(tmp_path):
         load_hand_model(_write(tmp_path, "this is = = not toml"))
     with pytest.raises(ModelFileError, match="not found"):
         load_hand_model(tmp_path / "nope.toml")
+
+
+@pytest.mark.parametrize(
+    ("old", "new", "key", "what"),
+    [
+        ("lengths = [0.090, 0.040, 0.025, 0.020]", "lengths = [900.0, 0.040, 0.025, 0.020]",
+         "fingers.index.lengths", "within 0.005..0.15 m"),
+        ("lengths = [0.090, 0.040, 0.025, 0.020]", "lengths = [0.090, 0.040, 0.025, 0.002]",
+         "fingers.index.lengths", "within 0.005..0.15 m"),
+        ("lengths = [0.090, 0.040, 0.025, 0.020]", "lengths = [0.090, true, 0.025, 0.020]",
+         "fingers.index.lengths", "boolean"),
+        ("abduction = [-22.0, 0.0]", "abduction = [-100000.0, 0.0]", "fingers.index.abduction",
+         "within -180..180 degrees"),
+        ("flexion = [[-15.0, 90.0], [0.0, 110.0]]\ntip_color = [30, 200, 60]",
+         "flexion = [[-15.0, 90.0], [0.0, 100000.0]]\ntip_color = [30, 200, 60]",
+         "fingers.ring.flexion", "within -180..180 degrees"),
+        ("tip_radius = 0.007", "tip_radius = 7.0", "glove.tip_radius", "within 0.001..0.03 m"),
+        ("phalanx_radius = 0.009", "phalanx_radius = true", "glove.phalanx_radius", "finite number"),
+        ("marker_radius = 0.005", "marker_radius = 0.0001", "palm.marker_radius", "within 0.001..0.03 m"),
+        ("[0.060, -0.012, -0.025]", "[60.0, -0.012, -0.025]", "palm.markers", "within 0..0.25 m"),
+        ("[0.060, -0.012, -0.025]", "[true, -0.012, -0.025]", "palm.markers", "boolean"),
+    ],
+)
+def test_absurd_hand_values_are_refused(tmp_path, default_text, old, new, key, what):
+    """Issue 14: a 900 m finger, `true` as a length and a 100000 degree limit were accepted."""
+    assert old in default_text
+    path = _write(tmp_path, default_text.replace(old, new, 1))
+    with pytest.raises(ModelFileError, match=what) as info:
+        load_hand_model(path)
+    assert info.value.key == key
+    assert key in str(info.value) and str(path) in str(info.value)
