@@ -1,15 +1,71 @@
 """Atomic file output: write to a temporary file beside the target, then rename.
 
 A reader never sees a half-written file, and a failure leaves the previous file (if any) untouched.
+The file (or folder) that appears has the user's normal mode: that of the file it replaces, or else
+``0666 & ~umask`` (``0777 & ~umask`` for a folder), not the 0600/0700 of ``mkstemp``/``mkdtemp``.
+Temporary names are short (``.NAME.XXXXXXXX.tmp`` with ``NAME`` cut to :data:`TEMP_STEM_CHARS`), so any
+legal target name (up to 255 bytes) can be written.
 """
 
 from __future__ import annotations
 
 import contextlib
 import os
+import stat
 import tempfile
 from collections.abc import Iterator
 from pathlib import Path
+
+#: Characters of the target's name kept in a temporary name (so it stays far below 255 bytes).
+TEMP_STEM_CHARS = 24
+
+#: Longest suffix kept on a temporary file (a longer "suffix" is part of a name, not a format).
+TEMP_SUFFIX_CHARS = 16
+
+
+def current_umask() -> int:
+    """The process's umask (read from ``/proc`` where possible, so it is never changed, even briefly)."""
+    with contextlib.suppress(OSError, ValueError):
+        for line in Path("/proc/self/status").read_text().splitlines():
+            if line.startswith("Umask:"):
+                return int(line.split()[1], 8)
+    mask = os.umask(0o022)
+    os.umask(mask)
+    return mask
+
+
+def default_file_mode() -> int:
+    """``0666 & ~umask``: the mode ``open(path, "w")`` would give a new file."""
+    return 0o666 & ~current_umask()
+
+
+def default_folder_mode() -> int:
+    """``0777 & ~umask``: the mode ``mkdir`` would give a new folder."""
+    return 0o777 & ~current_umask()
+
+
+def _folder_of(path: Path) -> Path:
+    return path.parent if str(path.parent) else Path(".")
+
+
+def _temp_prefix(name: str) -> str:
+    return f".{name[:TEMP_STEM_CHARS]}."
+
+
+def make_temp_folder(target: str | os.PathLike) -> Path:
+    """Create a hidden temporary folder beside ``target`` (to be renamed onto it), mode ``0777 & ~umask``."""
+    target = Path(target)
+    tmp = Path(tempfile.mkdtemp(prefix=_temp_prefix(target.name), suffix=".tmp", dir=_folder_of(target)))
+    os.chmod(tmp, default_folder_mode())
+    return tmp
+
+
+def _final_mode(path: Path) -> int:
+    """The mode of the file at ``path`` if there is one, else the default file mode."""
+    try:
+        return stat.S_IMODE(os.stat(path).st_mode)
+    except OSError:
+        return default_file_mode()
 
 
 @contextlib.contextmanager
@@ -23,21 +79,40 @@ def atomic_path(path: str | os.PathLike, suffix: str | None = None) -> Iterator[
     suffix:
         Suffix of the temporary file (some writers, such as ``cv2.imwrite`` or
         ``cv2.FileStorage``, choose the format from it). Defaults to the suffix of ``path``.
+
+    Raises
+    ------
+    FileNotFoundError
+        If the folder does not exist.
+    OSError
+        From the block or the rename; an error about the temporary file names ``path`` instead.
     """
     path = Path(path)
-    folder = path.parent if str(path.parent) else Path(".")
+    folder = _folder_of(path)
     if not folder.is_dir():
         raise FileNotFoundError(f"cannot write {path}: folder {folder} does not exist; create it first")
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=suffix or path.suffix, dir=folder)
+    if suffix is None:
+        suffix = path.suffix if len(path.suffix) <= TEMP_SUFFIX_CHARS else ""
+    fd, tmp = tempfile.mkstemp(prefix=_temp_prefix(path.name), suffix=f".tmp{suffix}", dir=folder)
     os.close(fd)
     tmp_path = Path(tmp)
     try:
         yield tmp_path
+        os.chmod(tmp_path, _final_mode(path))
         os.replace(tmp_path, path)
-    except BaseException:
-        with contextlib.suppress(FileNotFoundError):
-            tmp_path.unlink()
+    except OSError as exc:
+        _remove(tmp_path)
+        if exc.filename is not None and str(exc.filename) == str(tmp_path):
+            exc.filename = str(path)  # the user knows the target, not our temporary name
         raise
+    except BaseException:
+        _remove(tmp_path)
+        raise
+
+
+def _remove(path: Path) -> None:
+    with contextlib.suppress(FileNotFoundError):
+        path.unlink()
 
 
 @contextlib.contextmanager

@@ -17,7 +17,6 @@ from __future__ import annotations
 import contextlib
 import os
 import shutil
-import tempfile
 from collections.abc import Iterable
 from dataclasses import dataclass
 from pathlib import Path
@@ -25,6 +24,7 @@ from pathlib import Path
 import cv2
 import numpy as np
 
+from .atomic import make_temp_folder
 from .camera import PinholeCamera, save_calibration
 from .errors import HandPostureError
 from .model import HandModel
@@ -106,8 +106,7 @@ def write_sequence_folder(out_dir: str | os.PathLike, frames: Iterable[tuple[np.
         If the folder cannot be written, a frame does not match the camera size, or no frame comes.
     """
     out = check_output_folder(out_dir, overwrite)
-    parent = out.parent if str(out.parent) else Path(".")
-    tmp = Path(tempfile.mkdtemp(prefix=f".{out.name}.", dir=parent))
+    tmp = make_temp_folder(out)
     writer = None
     try:
         (tmp / FRAMES_DIR).mkdir()
@@ -124,9 +123,10 @@ def write_sequence_folder(out_dir: str | os.PathLike, frames: Iterable[tuple[np.
                     if not writer.isOpened():
                         raise HandPostureError("OpenCV cannot open an MP4 (mp4v) video writer; check that "
                                                "opencv-python-headless is installed with its video backend")
-                name = tmp / FRAMES_DIR / f"frame_{count:06d}.png"
-                if not cv2.imwrite(str(name), image, [cv2.IMWRITE_PNG_COMPRESSION, 1]):
-                    raise HandPostureError(f"cannot write {name}")
+                name = f"frame_{count:06d}.png"
+                if not cv2.imwrite(str(tmp / FRAMES_DIR / name), image, [cv2.IMWRITE_PNG_COMPRESSION, 1]):
+                    raise HandPostureError(f"cannot write {out / FRAMES_DIR / name}; check the free disk "
+                                           "space and the folder's permissions")
                 writer.write(image)
                 track.write(truth)
                 count += 1
@@ -153,7 +153,7 @@ def _replace_folder(new: Path, out: Path, overwrite: bool) -> None:
         return
     if not overwrite and any(out.iterdir()):
         raise HandPostureError(f"{out} appeared while rendering; remove it or choose another folder")
-    old = Path(tempfile.mkdtemp(prefix=f".{out.name}.old.", dir=out.parent if str(out.parent) else "."))
+    old = make_temp_folder(out)
     old.rmdir()
     os.replace(out, old)
     try:

@@ -68,10 +68,7 @@ def write_html(page: str, path: str | os.PathLike) -> Path:
     if not folder.is_dir():
         raise ViewerError(f"cannot write {path}: folder {folder} does not exist; create it first")
     with atomic_path(path) as tmp:
-        tmp.write_text(page, encoding="utf-8")
-        umask = os.umask(0)
-        os.umask(umask)
-        os.chmod(tmp, 0o666 & ~umask)  # a page to share: the usual file mode, not mkstemp's 0600
+        tmp.write_text(page, encoding="utf-8")  # atomic_path gives it the usual file mode
     return path
 
 
