@@ -174,22 +174,31 @@ class ColorAdapter:
     prior:
         The model's colours (:func:`cue_colors`): the starting point and the anchor of the tip hues.
     rate:
-        Forgetting rate ``a`` after the first confident frame (see the module docstring).
+        Forgetting rate ``a`` per confident frame after the first (see the module docstring).
+    every:
+        Sample one confident frame in ``every`` (the others are skipped), folded in with the rate
+        of ``every`` frames, ``1 - (1 - a)^every``: the same time constant at a third of the cost.
     """
 
-    def __init__(self, prior: CueColors, rate: float = 0.3):
+    def __init__(self, prior: CueColors, rate: float = 0.3, every: int = 3):
         self.prior = prior
         self.rate = float(rate)
+        self.every = max(1, int(every))
         self.reset()
 
     def reset(self) -> None:
         self.colors = self.prior
         self.frames = 0
+        self._skipped = 0
 
     def update(self, image_bgr: np.ndarray, uv_px: np.ndarray, radius_px: np.ndarray,
                seen: np.ndarray) -> CueColors:
         """Fold in one confident frame's cues (the :class:`~handposture.cues.CueSet` arrays: palm
         dots 0..2 then tips); returns (and keeps) the adapted :class:`CueColors`."""
+        if self.frames and self._skipped + 1 < self.every:
+            self._skipped += 1
+            return self.colors
+        self._skipped = 0
         dots = [self._dot_sample(image_bgr, uv_px[i], radius_px[i]) for i in range(3) if seen[i]]
         dots = [d for d in dots if d is not None]
         if not dots:
@@ -198,7 +207,7 @@ class ColorAdapter:
         glove = float(np.median([d[1] for d in dots]))
         if peak - glove < 20.0:  # not a white dot on a dark glove: nothing to learn from
             return self.colors
-        a = 1.0 if self.frames == 0 else self.rate
+        a = 1.0 if self.frames == 0 else 1.0 - (1.0 - self.rate) ** self.every
         c = self.colors
         dot_v = (1 - a) * c.dot_value + a * peak
         glove_v = (1 - a) * c.glove_value + a * glove

@@ -46,6 +46,13 @@ from .model import FINGER_NAMES, HandModel
 #: Blobs scoring below this are rejected.
 MIN_SCORE = 0.15
 
+#: Palm-dot seeding, tried in turn until enough dots are found: the scene's brightness threshold
+#: alone (None), then with bright spots on their surround at these fractions of the brightest spot.
+WHITE_CONTRAST_LEVELS: tuple[float | None, ...] = (None, 0.8)
+
+#: Least ring factor of a white blob in the last round of a whole-frame search (see find_whites).
+WEAK_RING_SCORE = 0.25
+
 #: Cue order of a :class:`CueSet`: the three palm dots, then the five tips thumb..little.
 CUE_ORDER: tuple[str, ...] = ("palm0", "palm1", "palm2") + FINGER_NAMES
 
@@ -68,9 +75,10 @@ class CueSet:
         Shape (8,), equivalent radius ``sqrt(area / pi)`` of the blob (NaN when not seen).
     full_frame:
         Whether the whole frame was searched for this frame.
-    palm_candidates_px, palm_candidate_radius_px:
-        After a whole-frame search, every palm-dot blob found, (n, 2) and (n,), best first (the
-        three in ``uv_px`` are the likeliest triple among them); None otherwise.
+    palm_candidates_px, palm_candidate_radius_px, palm_candidate_weak:
+        After a whole-frame search, every palm-dot blob found, (n, 2), (n,) and (n,) (weak: with
+        background rather than glove around it), best first (the three in ``uv_px`` are the
+        likeliest triple among them); None otherwise.
     """
 
     uv_px: np.ndarray
@@ -80,6 +88,7 @@ class CueSet:
     full_frame: bool = False
     palm_candidates_px: np.ndarray | None = None
     palm_candidate_radius_px: np.ndarray | None = None
+    palm_candidate_weak: np.ndarray | None = None
 
     @property
     def palm_uv_px(self) -> np.ndarray:
@@ -115,6 +124,7 @@ class _Blob:
     uv: np.ndarray
     area: float
     score: float
+    weak: bool = False  # kept only by a ring floor: background, not glove, around it
 
 
 # ---------------------------------------------------------------------- detector
@@ -196,19 +206,21 @@ class CueDetector:
             mask |= cv2.inRange(hsv, parts[1][0], parts[1][1])
         return mask
 
-    def _white_mask(self, hsv: np.ndarray, radius: float, contrast: bool) -> np.ndarray:
-        """Palm-dot seed pixels of a window: unsaturated and bright for this scene, or a bright spot
-        on its surround (white top-hat, see :mod:`handposture.color_model`).
+    def _white_mask(self, hsv: np.ndarray, radius: float, level: float | None) -> np.ndarray:
+        """Palm-dot seed pixels of a window: unsaturated and bright for this scene or, with a
+        ``level``, also bright spots on their surround (white top-hat, see
+        :mod:`handposture.color_model`) at least ``level`` times as bright as the brightest of them.
 
         The top-hat's square is wider than a dot (``2.5 r``, or 4 % of the image width when the
         dot's size is not known), so the opening keeps the glove's and the background's level and
         removes the dots. The contrast a seed needs is the scene's ``C_min``, or 40 % of the
         strongest unsaturated spot of the window, whichever is larger (noise alone never seeds).
-        With ``contrast`` False, the scene's brightness threshold alone.
+        A bright gap of background between dark fingers is such a spot too; ``level`` (tried from
+        high to low by :meth:`find_whites`) keeps it apart from the dots, which are brighter.
         """
         c = self.colors
         mask = cv2.inRange(hsv, (0, 0, c.white_seed_value), (180, c.white_max_saturation, 255))
-        if not contrast:
+        if level is None:
             return mask
         side = 2.5 * radius if math.isfinite(radius) and radius > 0 else 0.04 * self.width
         k = 2 * int(math.ceil(side / 2.0)) + 1
@@ -219,12 +231,15 @@ class CueDetector:
         low_s = cv2.inRange(hsv, (0, 0, c.min_value), (180, c.white_max_saturation, 255))
         peak = cv2.minMaxLoc(tophat, low_s)[1] if cv2.countNonZero(low_s) else 0.0
         thr = max(c.white_min_contrast, 0.4 * peak)
-        spots = cv2.threshold(tophat, math.ceil(thr) - 1, 255, cv2.THRESH_BINARY)[1]
-        return mask | (spots & low_s)
+        spots = cv2.threshold(tophat, math.ceil(thr) - 1, 255, cv2.THRESH_BINARY)[1] & low_s
+        if level > 0 and cv2.countNonZero(spots):
+            brightest = cv2.minMaxLoc(value, spots)[1]
+            spots &= cv2.threshold(value, math.ceil(level * brightest) - 1, 255, cv2.THRESH_BINARY)[1]
+        return mask | spots
 
     def _blobs(self, mask: np.ndarray, offset: tuple[int, int], predicted: np.ndarray | None,
                radius: float, window: float, hsv: np.ndarray | None = None,
-               white: bool = False, max_blobs: int = 1) -> list[_Blob]:
+               white: bool = False, max_blobs: int = 1, ring_floor: float = 0.0) -> list[_Blob]:
         # Label only the box around the mask's pixels (most of a window is empty).
         bx, by, bw, bh = cv2.boundingRect(mask)
         if bw == 0 or bh == 0:
@@ -253,6 +268,7 @@ class CueDetector:
         big = 0.02 * self.width * self.height
         out = []
         for c, area, w, h, box in pieces:
+            weak = False
             if area < min_area:
                 continue
             u, v = float(c[0]) + ox, float(c[1]) + oy
@@ -278,12 +294,16 @@ class CueDetector:
             if white and hsv is not None and score >= MIN_SCORE:
                 # A dot on the hand's silhouette has background, not glove, around part of it: a
                 # blob of the expected size right where the posture predicts a dot needs no ring.
+                # With a ``ring_floor`` such a dot stays a (weak) candidate: the acquisition's
+                # search over triples tells it from white spots of the background.
                 ring = self._ring_darkness(hsv, box)
-                score = score * (ring + (1.0 - ring) * s_near)
+                factor = ring + (1.0 - ring) * s_near
+                weak = factor < ring_floor
+                score = score * max(factor, ring_floor)
             if score >= MIN_SCORE:
-                out.append((score, u, v, area))
+                out.append((score, u, v, area, weak))
         out.sort(key=lambda b: -b[0])
-        return [_Blob(np.array([u, v]), area, score) for score, u, v, area in out[:max_blobs]]
+        return [_Blob(np.array([u, v]), area, score, weak) for score, u, v, area, weak in out[:max_blobs]]
 
     def _white_pieces(self, hsv: np.ndarray, labels: np.ndarray, stats: np.ndarray,
                       centroids: np.ndarray, radius: float) -> list[tuple]:
@@ -504,9 +524,12 @@ class CueDetector:
         # their surround as well.
         wanted = 3 if predicted is None else len(np.asarray(predicted, float).reshape(-1, 2))
         win = half if half is not None else float(self.width)
-        for contrast in (False, True):
-            blobs = self._blobs(self._white_mask(hsv, radius, contrast), origin, predicted, radius, win,
-                                hsv=hsv, white=True, max_blobs=max(max_blobs, 8))
+        # Last, in a whole-frame search, dots with background around them (on the hand's silhouette)
+        # as weak candidates.
+        floors = (0.0,) if predicted is not None else (0.0, WEAK_RING_SCORE)
+        for floor, level in itertools.product(floors, WHITE_CONTRAST_LEVELS):
+            blobs = self._blobs(self._white_mask(hsv, radius, level), origin, predicted, radius, win,
+                                hsv=hsv, white=True, max_blobs=max(max_blobs, 8), ring_floor=floor)
             if len(blobs) >= wanted:
                 break
         org = np.array(origin, float)
@@ -521,7 +544,7 @@ class CueDetector:
             near = [c for j, c in enumerate(centres) if j != i and (c[0] - lx) ** 2 + (c[1] - ly) ** 2 < lim]
             refined = self._refine_white(hsv, local, max(r, math.sqrt(b.area / math.pi)), near)
             uv = b.uv if refined is None else refined + org
-            out.append(_Blob(uv, b.area, b.score))
+            out.append(_Blob(uv, b.area, b.score, b.weak))
         return out
 
     # -------------------------------------------------------------- palm labelling
@@ -636,11 +659,13 @@ class CueTracker:
                 # Palm lost: search the whole frame, label by geometry (and previous positions).
                 full_frame = True
                 shared = (cv2.cvtColor(image_bgr, cv2.COLOR_BGR2HSV), (0, 0, d.width, d.height))
-                blobs = d.find_whites(image_bgr, None, r_palm, None, max_blobs=6, shared=shared)
+                # The dots' size is not known either (a stale size would select specks of its size).
+                blobs = d.find_whites(image_bgr, None, math.nan, None, max_blobs=6, shared=shared)
                 uv[:3], conf[:3], rad[:3] = np.nan, 0.0, np.nan
                 if len(blobs) >= 3:
                     candidates = (np.array([b.uv for b in blobs]),
-                                  np.sqrt(np.array([b.area for b in blobs]) / np.pi))
+                                  np.sqrt(np.array([b.area for b in blobs]) / np.pi),
+                                  np.array([b.weak for b in blobs]))
                     triple = self._best_triple(blobs)
                     pts = np.array([b.uv for b in triple])
                     prev = self.last[:3] if np.all(self.lost[:3] < 3) else None
@@ -662,8 +687,9 @@ class CueTracker:
             rects = [d.tip_rect(p, h) for p, h in searches.values()]
             union = (min(r[0] for r in rects), min(r[1] for r in rects),
                      max(r[2] for r in rects), max(r[3] for r in rects))
-            area = (union[2] - union[0]) * (union[3] - union[1])
-            if area <= sum((r[2] - r[0]) * (r[3] - r[1]) for r in rects):
+            w, h = union[2] - union[0], union[3] - union[1]
+            area = w * h
+            if w > 0 and h > 0 and area <= sum((r[2] - r[0]) * (r[3] - r[1]) for r in rects):
                 u0, v0, u1, v1 = union
                 shared = (cv2.cvtColor(image_bgr[v0:v1, u0:u1], cv2.COLOR_BGR2HSV), union)
         for k in range(5):
@@ -682,7 +708,7 @@ class CueTracker:
         self.radius = np.where(seen, rad, self.radius)
         self.lost = np.where(seen, 0, np.minimum(self.lost + 1, 1000))
         return CueSet(uv, seen, np.where(seen, conf, 0.0), rad, full_frame,
-                      *(candidates if candidates is not None else (None, None)))
+                      *(candidates if candidates is not None else (None, None, None)))
 
     @staticmethod
     def _assign(predicted: np.ndarray, have: np.ndarray, blobs: list[_Blob], gate: float

@@ -27,7 +27,7 @@ from .kinematics import finger_points_hand
 from .model import FINGER_NAMES, HandModel
 from .occlusion import OcclusionModel
 from .palm_pose import ReachSamples, choose_solution, palm_pose_solutions, tip_consistency
-from .posture import HandPosture, WristPose
+from .posture import HandPosture, WristPose, rotation_angle_deg
 from .smoothing import PostureSmoother
 from .thumb import ThumbSolver
 from .track import TrackFrame
@@ -43,6 +43,25 @@ REACQUIRE_FRAMES = 3
 
 #: Score (see :meth:`HandTracker._pose_score`) by which another hypothesis must beat the tracked one.
 SWITCH_MARGIN = 1.0
+
+#: Evidence for the other P3P branch (see :meth:`HandTracker._other_branch`): decay a frame, clip of
+#: one frame's score difference, level at which the tracker switches, least angle between branches.
+BRANCH_DECAY = 0.7
+BRANCH_CLIP = 4.0
+BRANCH_SWITCH = 8.0
+BRANCH_MIN_ANGLE_DEG = 10.0
+
+#: Dot-size term of an acquisition's hypotheses (see :meth:`HandTracker._size_mismatch`).
+SIZE_WEIGHT = 3.0
+SIZE_TOLERANCE = 0.35
+SIZE_RANGE = (math.log(0.3), math.log(1.3))
+
+#: Worst score an acquisition accepts: above it no triple, labelling and solution explains the white
+#: blobs and the seen tips (the back of the hand turned away, white spots of the background).
+ACCEPT_SCORE = 15.0
+
+#: Score handicap of a hypothesis per weak palm-dot blob in its triple (see HandTracker._triples).
+WEAK_DOT_HANDICAP = 4.0
 
 #: Most palm-dot candidates whose triples are tried at an acquisition (6: 20 triples).
 MAX_CANDIDATES = 6
@@ -175,6 +194,7 @@ class HandTracker:
         self.lost_frames = 0
         self.since_acquired = 0
         self.unreachable_frames = 0
+        self.branch_evidence = 0.0
 
     # -------------------------------------------------------------- helpers
     def _prediction(self, t_s: float) -> tuple[HandPosture | None, CuePrediction | None]:
@@ -219,18 +239,19 @@ class HandTracker:
 
     def _triples(self, cues: CueSet) -> list[tuple[np.ndarray, np.ndarray, float]]:
         """Candidate palm-dot triples ``(uv (3, 2), radius (3,), handicap)``: the cues' own, and after
-        a whole-frame search every other triple of the best :data:`MAX_CANDIDATES` blobs whose sizes
-        agree within a factor 2."""
-        own = (cues.palm_uv_px, cues.radius_px[:3], 0.0)
-        if cues.palm_candidates_px is None or len(cues.palm_candidates_px) <= 3:
-            return [own]
-        uv, rad = cues.palm_candidates_px[:MAX_CANDIDATES], cues.palm_candidate_radius_px[:MAX_CANDIDATES]
-        own_set = {tuple(np.round(p, 6)) for p in cues.palm_uv_px}
-        out = [own]
-        for tri in itertools.combinations(range(len(uv)), 3):
-            r = rad[list(tri)]
-            if {tuple(np.round(uv[j], 6)) for j in tri} != own_set and np.max(r) <= 2.0 * np.min(r):
-                out.append((uv[list(tri)], r, 0.0))
+        a whole-frame search every triple of the best :data:`MAX_CANDIDATES` blobs whose sizes agree
+        within a factor 2 and with at most one weak blob (background around it: a dot on the hand's
+        silhouette, or a white spot of the background), which costs :data:`WEAK_DOT_HANDICAP`."""
+        if cues.palm_candidates_px is None or len(cues.palm_candidates_px) < 3:
+            return [(cues.palm_uv_px, cues.radius_px[:3], 0.0)]
+        n = min(len(cues.palm_candidates_px), MAX_CANDIDATES)
+        uv, rad = cues.palm_candidates_px[:n], cues.palm_candidate_radius_px[:n]
+        weak = cues.palm_candidate_weak[:n]
+        out = []
+        for tri in itertools.combinations(range(n), 3):
+            r, n_weak = rad[list(tri)], int(np.count_nonzero(weak[list(tri)]))
+            if np.max(r) <= 2.0 * np.min(r) and n_weak <= 1:
+                out.append((uv[list(tri)], r, WEAK_DOT_HANDICAP * n_weak))
         return out
 
     def _hypotheses(self, cues: CueSet) -> list[PalmHypothesis]:
@@ -244,7 +265,8 @@ class HandTracker:
         return self._score_triples(cues, self._triples(cues))
 
     def _score_triples(self, cues: CueSet, triples: list) -> list[PalmHypothesis]:
-        """:class:`PalmHypothesis` of every labelling and P3P solution of ``triples``, best first."""
+        """:class:`PalmHypothesis` of every labelling and P3P solution of ``triples``, best first,
+        scored by :meth:`_pose_score` plus :meth:`_size_mismatch`."""
         out, turned = [], []
         for uv, rad, handicap in triples:
             for perm in itertools.permutations(range(3)):
@@ -255,7 +277,8 @@ class HandTracker:
                     continue
                 for sol in sols:
                     score = self._pose_score(sol.pose, cues, full=False)
-                    h = PalmHypothesis(score + handicap, sol.pose, uv[order], rad[order])
+                    score += self._size_mismatch(sol.pose, rad[order]) + handicap
+                    h = PalmHypothesis(score, sol.pose, uv[order], rad[order])
                     (out if math.isfinite(score) else turned).append(h)
         if not out:
             # Every pose turned away: rank them by the tips after all.
@@ -263,11 +286,31 @@ class HandTracker:
         out.sort(key=lambda h: h.score)
         return out
 
+    def _size_mismatch(self, pose: WristPose, radius_px: np.ndarray) -> float:
+        """How far the dots' image radii are outside what the pose allows, ``f r_m / Z_i`` times
+        ``[0.3, 1.3]`` (a blob's core is smaller than the shaded sphere's disk, but no dot looks
+        larger than its disk): ``3 sum_i min((e_i / 0.35)^2, 3)`` with ``e_i`` the distance of
+        ``ln(r_i Z_i / (f r_m))`` to that interval (unknown radii: 0). A triple of white spots of
+        the background rarely has the sizes its pose demands.
+        """
+        z = (self.model.markers_hand_m @ pose.rotation.T + pose.translation_m)[:, 2]
+        expected = self.camera.fx * self.model.marker_radius_m / np.maximum(z, 1e-6)
+        r = np.asarray(radius_px, float)
+        ok = np.isfinite(r) & (r > 0)
+        if not np.any(ok):
+            return 0.0
+        ratio = np.log(r[ok] / expected[ok])
+        excess = np.maximum(ratio - SIZE_RANGE[1], 0.0) + np.maximum(SIZE_RANGE[0] - ratio, 0.0)
+        return SIZE_WEIGHT * float(np.sum(np.minimum((excess / SIZE_TOLERANCE) ** 2, 3.0)))
+
     def _acquire(self, cues: CueSet) -> PalmHypothesis:
         """The best of :meth:`_hypotheses`: wrist pose with no history, and the labelled dots."""
         hyps = self._hypotheses(cues)
         if not hyps:
             raise TrackingError("no wrist pose fits the palm dots")
+        if hyps[0].score > ACCEPT_SCORE:
+            raise TrackingError(f"no wrist pose fits the palm dots and the seen tips (best score "
+                                f"{hyps[0].score:.1f} > {ACCEPT_SCORE:g})")
         return hyps[0]
 
     def _adopt(self, cues: CueSet, hyp: PalmHypothesis) -> CueSet:
@@ -279,6 +322,71 @@ class HandTracker:
         self.cues.last[:3], self.cues.radius[:3] = uv[:3], rad[:3]
         self.cues.velocity[:3], self.cues.lost[:3] = 0.0, 0
         return CueSet(uv, cues.seen, cues.confidence, rad, cues.full_frame)
+
+    # -------------------------------------------------------------- wrist
+    def _wrist(self, cues: CueSet, pred: HandPosture | None) -> tuple[WristPose, CueSet, np.ndarray | None]:
+        """The wrist pose of this frame, the cues (palm dots as labelled) and the predicted angles
+        (None after an acquisition or a switch of hypothesis).
+
+        With no prediction, an acquisition (:meth:`_acquire`). Otherwise the P3P solution continuous
+        with the prediction; for a few frames after an acquisition, and whenever the tips stay out of
+        reach, every other labelling and solution is re-checked (:meth:`_hypotheses`), and on every
+        frame the other P3P branch is weighed (:meth:`_other_branch`).
+        """
+        if pred is None:
+            hyp = self._acquire(cues)
+            self.since_acquired = self.unreachable_frames = 0
+            self.branch_evidence = 0.0
+            return hyp.pose, self._adopt(cues, hyp), None
+        sols = palm_pose_solutions(self.camera, self.model.markers_hand_m, cues.palm_uv_px,
+                                   previous=pred.wrist)
+        wrist = sols[choose_solution(sols, previous_rotation=pred.wrist.rotation)].pose
+        q_pred = np.minimum(np.maximum(pred.angles_rad, self.lower_rad), self.upper_rad)
+        self.since_acquired += 1
+        switched = None
+        if self.since_acquired < CONFIRM_FRAMES or self.unreachable_frames >= REACQUIRE_FRAMES:
+            # Scores are >= 0: a tracked pose scoring under the margin cannot be beaten.
+            current = self._pose_score(wrist, cues)
+            hyps = self._hypotheses(cues) if current > SWITCH_MARGIN else []
+            if hyps and hyps[0].score < current - SWITCH_MARGIN:
+                switched = hyps[0]
+            self.unreachable_frames = 0
+        if switched is None:
+            other = self._other_branch(wrist, cues)
+            if other is not None:
+                switched = PalmHypothesis(0.0, other, cues.palm_uv_px, cues.radius_px[:3])
+        if switched is None:
+            return wrist, cues, q_pred
+        self.smoother.reset()
+        self.since_acquired = 0
+        self.branch_evidence = 0.0
+        return switched.pose, self._adopt(cues, switched), None
+
+    def _other_branch(self, wrist: WristPose, cues: CueSet) -> WristPose | None:
+        """The other P3P solution of the tracked dots, when the seen tips have favoured it long enough.
+
+        Each frame adds ``clip(s_tracked - s_other, -4, 4)`` to an evidence decaying by 0.7 a frame
+        (``s`` the :meth:`_pose_score`, lower is better): a branch the tips turn against by 4 points
+        a frame is left on the third frame, while one frame's wrong tip cue is not enough. Branches
+        closer than 10 degrees (near an edge-on view, where they meet) are not told apart.
+        """
+        if not np.any(cues.tip_seen):
+            self.branch_evidence *= BRANCH_DECAY
+            return None
+        try:
+            sols = palm_pose_solutions(self.camera, self.model.markers_hand_m, cues.palm_uv_px)
+        except TrackingError:
+            return None
+        others = [s.pose for s in sols
+                  if rotation_angle_deg(s.pose.rotation, wrist.rotation) > BRANCH_MIN_ANGLE_DEG]
+        if not others:
+            self.branch_evidence *= BRANCH_DECAY
+            return None
+        scored = [(self._pose_score(p, cues), p) for p in others]
+        s_other, other = min(scored, key=lambda sp: sp[0])
+        gain = min(max(self._pose_score(wrist, cues) - s_other, -BRANCH_CLIP), BRANCH_CLIP)
+        self.branch_evidence = BRANCH_DECAY * self.branch_evidence + gain
+        return other if self.branch_evidence > BRANCH_SWITCH else None
 
     # -------------------------------------------------------------- main
     def lost(self, frame: int, time_s: float, reason: str, cues: CueSet | None = None) -> TrackFrame:
@@ -306,32 +414,7 @@ class HandTracker:
             return self.lost(frame, time_s, f"palm dots not found ({n_palm} of 3 seen)", cues)
         warnings: list[str] = []
         try:
-            if pred is None:
-                hyp = self._acquire(cues)
-                wrist, cues = hyp.pose, self._adopt(cues, hyp)
-                q_pred = None
-                self.since_acquired = 0
-                self.unreachable_frames = 0
-            else:
-                sols = palm_pose_solutions(self.camera, self.model.markers_hand_m, cues.palm_uv_px,
-                                           previous=pred.wrist)
-                wrist = sols[choose_solution(sols, previous_rotation=pred.wrist.rotation)].pose
-                q_pred = np.minimum(np.maximum(pred.angles_rad, self.lower_rad), self.upper_rad)
-                self.since_acquired += 1
-                if self.since_acquired < CONFIRM_FRAMES or self.unreachable_frames >= REACQUIRE_FRAMES:
-                    # Keep the other labellings and mirror solutions alive for a few frames after
-                    # an acquisition, and whenever the tips stay out of reach: switch when one
-                    # fits the seen tips clearly better than the tracked pose.
-                    # Scores are >= 0: a tracked pose scoring under the margin cannot be beaten.
-                    current = self._pose_score(wrist, cues)
-                    hyps = self._hypotheses(cues) if current > SWITCH_MARGIN else []
-                    if hyps and hyps[0].score < current - SWITCH_MARGIN:
-                        wrist = hyps[0].pose
-                        cues = self._adopt(cues, hyps[0])
-                        q_pred = None
-                        self.smoother.reset()
-                        self.since_acquired = 0
-                    self.unreachable_frames = 0
+            wrist, cues, q_pred = self._wrist(cues, pred)
         except TrackingError as exc:
             return self.lost(frame, time_s, str(exc), cues)
         self.lost_frames = 0

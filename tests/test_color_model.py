@@ -48,7 +48,7 @@ def test_dots_of_a_dim_scene_are_found_by_contrast(model):
 def test_adapter_follows_the_exposure_and_keeps_tip_hues_near_the_model(model):
     img, tips, palm = _dim_scene(model, 0.6)
     prior = cue_colors(model)
-    adapter = ColorAdapter(prior)
+    adapter = ColorAdapter(prior, every=1)
     uv = np.concatenate([palm, tips])
     radius = np.array([7.0] * 3 + [10.0] * 5)
     colors = adapter.update(img, uv, radius, np.ones(8, bool))
