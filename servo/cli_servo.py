@@ -12,7 +12,7 @@ from handposture.track import load_track
 from robots.arm import load_arm
 from robots.scene import default_scene
 
-from .desired import desired_from_track
+from .desired import MAX_MEDIAN_FRAME_INTERVAL_S, MAX_TRACK_DURATION_S, desired_from_track
 from .report import json_safe, plot_errors_over_time, plot_image_trajectories
 from .setup import load_setup
 from .trials import TrialConfig, TrialRecord, TrialResult, log_figures, servo_desired
@@ -31,6 +31,9 @@ def register(sub) -> None:
                    help="robot camera calibration with camera_pose (default: the scene's camera)")
     p.add_argument("--solver", default="osqp")
     p.add_argument("--controller", default="qp", choices=("qp", "ibvs"))
+    p.add_argument("--allow-long-track", action="store_true",
+                   help=f"accept a track longer than {MAX_TRACK_DURATION_S:g} s or slower than one frame "
+                        f"per {MAX_MEDIAN_FRAME_INTERVAL_S:g} s (memory grows with the duration)")
     p.add_argument("--out", default="servo-out", metavar="DIR", help="output folder (default servo-out)")
     p.set_defaults(func=run)
 
@@ -44,7 +47,8 @@ def run(args) -> int:
     scene = default_scene(args.robot, args.robot_calib)
     frames = load_track(args.track)
     aperture_range = (arm.gripper.aperture_min_m, arm.gripper.aperture_max_m)
-    desired = desired_from_track(frames, model, setup, aperture_range, hand_camera)
+    desired = desired_from_track(frames, model, setup, aperture_range, hand_camera,
+                                 check_timing=not args.allow_long_track)
     config = TrialConfig(robot=args.robot, feature_sets=(point_set,), solver=args.solver,
                          controller=args.controller)
     out = Path(args.out)

@@ -43,6 +43,48 @@ from .setup import ServoSetup
 #: Labels of where each desired sample came from.
 SOURCES = ("tracked", "bridged", "held")
 
+#: Longest track (last time minus first) made into a trajectory unless told otherwise, seconds.
+MAX_TRACK_DURATION_S = 3600.0
+
+#: Largest median interval between frames, seconds: a slower track is most likely in milliseconds.
+MAX_MEDIAN_FRAME_INTERVAL_S = 1.0
+
+#: Times sampled at once by :meth:`DesiredTrajectory.sample` (bounds its temporaries).
+SAMPLE_CHUNK = 4096
+
+#: What to tell the user when a track's timing is refused.
+_TIMING_HINT = "check its 'time' fields (seconds), or pass --allow-long-track if the track is right"
+
+
+def check_track_timing(times_s: np.ndarray, max_duration_s: float | None = MAX_TRACK_DURATION_S,
+                       max_median_interval_s: float | None = MAX_MEDIAN_FRAME_INTERVAL_S,
+                       frame_numbers: Sequence[int] | None = None) -> None:
+    """Refuse a track whose frame times span more than ``max_duration_s`` or whose median frame
+    interval exceeds ``max_median_interval_s`` (``None`` skips a check). ``frame_numbers`` name the
+    frames in the message (default: their indices).
+
+    Raises
+    ------
+    DesiredTrajectoryError
+        Naming the duration (and the largest jump between frames) or the median interval.
+    """
+    times = np.asarray(times_s, dtype=float)
+    if times.size < 2:
+        return
+    steps = np.diff(times)
+    duration = float(times[-1] - times[0])
+    if max_duration_s is not None and duration > max_duration_s:
+        k = int(np.argmax(steps))
+        a, b = (k, k + 1) if frame_numbers is None else (frame_numbers[k], frame_numbers[k + 1])
+        raise DesiredTrajectoryError(
+            f"the track spans {duration:.6g} s, more than the {max_duration_s:g} s limit (the largest "
+            f"step is {steps[k]:.6g} s, between frames {a} and {b}); {_TIMING_HINT}")
+    median = float(np.median(steps))
+    if max_median_interval_s is not None and median > max_median_interval_s:
+        raise DesiredTrajectoryError(
+            f"the track's median frame interval is {median:.6g} s (under {1 / median:.3g} frames per "
+            f"second): its times look like milliseconds, not seconds; {_TIMING_HINT}")
+
 
 def _so3_log(R: np.ndarray) -> np.ndarray:
     """Rotation vector (..., 3) of rotations (..., 3, 3)."""
@@ -298,29 +340,39 @@ class DesiredTrajectory:
         Cubic Hermite with Catmull-Rom tangents in position and aperture, slerp in rotation.
         """
         t = np.clip(np.atleast_1d(np.asarray(times_s, dtype=float)), self.times_s[0], self.times_s[-1])
-        n = self.times_s.size
-        T = np.tile(np.eye(4), (t.size, 1, 1))
-        if n == 1:
+        T = np.empty((t.size, 4, 4))
+        T[:] = np.eye(4)
+        apertures = np.empty(t.size)
+        if self.times_s.size == 1:
             T[:, :3, :3] = self.rotations[0]
             T[:, :3, 3] = self.positions_m[0]
-            return T, np.full(t.size, self.apertures_m[0])
+            apertures[:] = self.apertures_m[0]
+            return T, apertures
+        values = np.column_stack([self.positions_m, self.apertures_m])  # (N, 4)
+        # Catmull-Rom tangents (one-sided at the ends), per unit time.
+        tangents = np.gradient(values, self.times_s, axis=0)
+        for start in range(0, t.size, SAMPLE_CHUNK):
+            part = slice(start, start + SAMPLE_CHUNK)
+            T[part, :3, :3], T[part, :3, 3], apertures[part] = self._sample_chunk(t[part], values, tangents)
+        return T, apertures
+
+    def _sample_chunk(self, t: np.ndarray, values: np.ndarray,
+                      tangents: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Rotations (M, 3, 3), positions (M, 3) and apertures (M,) at clamped times ``t`` (M,)."""
+        n = self.times_s.size
         k = np.clip(np.searchsorted(self.times_s, t, side="right") - 1, 0, n - 2)
         t0, t1 = self.times_s[k], self.times_s[k + 1]
         h = t1 - t0
         tau = (t - t0) / h
-        values = np.column_stack([self.positions_m, self.apertures_m])  # (N, 4)
-        # Catmull-Rom tangents (one-sided at the ends), per unit time.
-        tangents = np.gradient(values, self.times_s, axis=0)
         h00 = 2 * tau**3 - 3 * tau**2 + 1
         h10 = tau**3 - 2 * tau**2 + tau
         h01 = -2 * tau**3 + 3 * tau**2
         h11 = tau**3 - tau**2
         out = (h00[:, None] * values[k] + (h10 * h)[:, None] * tangents[k]
                + h01[:, None] * values[k + 1] + (h11 * h)[:, None] * tangents[k + 1])
-        T[:, :3, :3] = slerp(self.rotations[k], self.rotations[k + 1], tau)
-        T[:, :3, 3] = out[:, :3]
+        rotations = slerp(self.rotations[k], self.rotations[k + 1], tau)
         # The cubic may overshoot between knots: the aperture stays within the knots' range.
-        return T, np.clip(out[:, 3], self.apertures_m.min(), self.apertures_m.max())
+        return rotations, out[:, :3], np.clip(out[:, 3], self.apertures_m.min(), self.apertures_m.max())
 
 
 def _step_too_fast(a: GraspSample, b: GraspSample, dt: float, setup: ServoSetup) -> bool:
@@ -338,7 +390,8 @@ def _blend_time(a: GraspSample, b: GraspSample, setup: ServoSetup) -> float:
 
 def desired_from_track(frames: Sequence[TrackFrame], model: HandModel, setup: ServoSetup,
                        aperture_range_m: tuple[float, float],
-                       hand_camera: PinholeCamera | None = None, confirm: int = 3) -> DesiredTrajectory:
+                       hand_camera: PinholeCamera | None = None, confirm: int = 3,
+                       check_timing: bool = True) -> DesiredTrajectory:
     """The desired gripper trajectory of a posture track (see the module docstring).
 
     Parameters
@@ -353,17 +406,22 @@ def desired_from_track(frames: Sequence[TrackFrame], model: HandModel, setup: Se
     confirm:
         A fast step is a jump to a new place when the next ``confirm`` tracked samples stay there;
         otherwise the fast samples are outliers, dropped and bridged.
+    check_timing:
+        Refuse a track longer than :data:`MAX_TRACK_DURATION_S` or with a median frame interval above
+        :data:`MAX_MEDIAN_FRAME_INTERVAL_S` (:func:`check_track_timing`).
 
     Raises
     ------
     DesiredTrajectoryError
-        If the track has no frame with a usable posture.
+        If the track has no frame with a usable posture, or its timing is refused.
     """
     if not frames:
         raise DesiredTrajectoryError("the track is empty; track a glove video first (handservo track)")
     times = np.array([f.time_s if np.isfinite(f.time_s) else f.frame / 30.0 for f in frames])
     if np.any(np.diff(times) <= 0):
         raise DesiredTrajectoryError("frame times of the track do not increase; check its 'time' fields")
+    if check_timing:
+        check_track_timing(times, frame_numbers=[f.frame for f in frames])
     mapping = setup.transform_handcam_to_robot(hand_camera)
     grasps = hold_closing_axis([hand_grasp(f) for f in frames], setup.axis_min_gap_m)
     grasps = smooth_hand_grasps(times, grasps, setup.hand_smoothing_s)

@@ -108,3 +108,19 @@ def test_track_refuses_a_zero_or_negative_fps(tmp_path, data_dir, capsys, fps):
                  "--out", str(out), "--fps", fps]) == 2
     _one_error_line(capsys, "frame rate must be a positive number", f"got {fps}")
     assert list(tmp_path.iterdir()) == []
+
+
+@pytest.mark.parametrize("kind, words", [("jump", "more than the 3600 s limit"),
+                                         ("milliseconds", "look like milliseconds")])
+def test_servo_refuses_a_track_with_absurd_timing(tmp_path, data_dir, capsys, kind, words):
+    """Issue 14: a +1e6 s jump grew servo to 24 GB; times in milliseconds ran 1000x longer."""
+    lines = _sample_lines(data_dir, count=60)
+    for i, line in enumerate(lines):
+        if kind == "milliseconds":
+            line["time"] *= 1000.0
+        elif i >= 45:
+            line["time"] += 1e6
+    track = _write(tmp_path / "t.jsonl", lines)
+    assert main(["servo", str(track), "--out", str(tmp_path / "out")]) == 2
+    _one_error_line(capsys, words, "--allow-long-track")
+    assert not (tmp_path / "out").exists()

@@ -207,3 +207,40 @@ def test_bridges_keep_under_the_speed_limit(model, lost, moved_m):
     speed = np.linalg.norm(np.diff(p, axis=0), axis=1) / 1e-3
     assert speed.max() <= 1.02 * setup.max_speed_m_s
     np.testing.assert_allclose(np.linalg.norm(d.positions_m[-1] - d.positions_m[0]), moved_m, rtol=1e-9)
+
+
+def _timed(frame, time_s):
+    return replace(frame, time_s=time_s)
+
+
+def test_a_time_jump_is_refused_before_sampling(model):
+    """Issue 14: frames shifted by +1e6 s made servo allocate the whole duration (24 GB)."""
+    frames = [_frame(model, k, np.array([0.0, 0.0, 0.5])) for k in range(90)]
+    frames = [_timed(f, f.time_s + (1e6 if f.frame >= 45 else 0.0)) for f in frames]
+    with pytest.raises(DesiredTrajectoryError, match=r"spans 1e\+06 s, more than the 3600 s limit.*"
+                                                      r"between frames 44 and 45.*--allow-long-track"):
+        desired_from_track(frames, model, load_setup(), APERTURE)
+    # With the override the trajectory is made (sampling it at 100 Hz is the caller's choice).
+    d = desired_from_track(frames, model, load_setup(), APERTURE, check_timing=False)
+    assert d.duration_s > 1e6
+
+
+def test_millisecond_time_stamps_are_refused(model):
+    frames = [_frame(model, k, np.array([0.0, 0.0, 0.5])) for k in range(30)]
+    frames = [_timed(f, 1000 * f.time_s) for f in frames]
+    with pytest.raises(DesiredTrajectoryError, match="median frame interval is 33.3.* milliseconds"):
+        desired_from_track(frames, model, load_setup(), APERTURE)
+
+
+def test_sample_in_chunks_equals_sample_at_once(model, monkeypatch):
+    import servo.desired as desired_module
+
+    frames = [_frame(model, k, np.array([0.05 * np.sin(k / 6), 0.01 * k, 0.5])) for k in range(30)]
+    d = desired_from_track(frames, model, load_setup(), APERTURE)
+    times = np.linspace(-0.1, 1.1, 1001)
+    T_all, ap_all = d.sample(times)
+    monkeypatch.setattr(desired_module, "SAMPLE_CHUNK", 64)
+    T_chunks, ap_chunks = d.sample(times)
+    np.testing.assert_array_equal(T_chunks, T_all)
+    np.testing.assert_array_equal(ap_chunks, ap_all)
+    assert np.all(T_all[:, 3] == [0, 0, 0, 1])
