@@ -596,6 +596,14 @@ class CueTracker:
     def __init__(self, model: HandModel, image_size: tuple[int, int], colors: CueColors | None = None,
                  window_px: int = 14, max_window_px: int = 120):
         self.detector = CueDetector(model, image_size, window_px, max_window_px, colors)
+        # How far a fingertip can be from the palm dots' centroid, in units of the dots' largest
+        # spacing (an upper bound: knuckle distance plus the straight finger).
+        m = np.asarray(model.markers_hand_m, float)
+        centre = m.mean(axis=0)
+        spacing = max(float(np.linalg.norm(m[a] - m[b])) for a, b in ((0, 1), (1, 2), (0, 2)))
+        reach = max(float(np.hypot(f.lengths_m[0] - centre[0], centre[2])) + float(np.sum(f.lengths_m[1:]))
+                    for f in model.fingers) + model.tip_radius_m
+        self._reach_ratio = reach / spacing
         self.reset()
 
     def reset(self) -> None:
@@ -676,12 +684,13 @@ class CueTracker:
                         rad[i] = np.sqrt(triple[j].area / np.pi)
         # ---------------- tips
         searches = {}
+        hand = self._hand_window(uv[:3]) if full_frame else (None, None)
         for k in range(5):
             i = 3 + k
             if _all_finite(pred[i]):
                 searches[k] = (pred[i], self._half(i))
             elif full_frame or self.lost[i] >= 1000:
-                searches[k] = (None, None)
+                searches[k] = hand
         if shared is None and len(searches) > 1:
             # One conversion for all tip windows when their union is no bigger than their sum.
             rects = [d.tip_rect(p, h) for p, h in searches.values()]
@@ -709,6 +718,16 @@ class CueTracker:
         self.lost = np.where(seen, 0, np.minimum(self.lost + 1, 1000))
         return CueSet(uv, seen, np.where(seen, conf, 0.0), rad, full_frame,
                       *(candidates if candidates is not None else (None, None, None)))
+
+    def _hand_window(self, palm_uv_px: np.ndarray) -> tuple[np.ndarray | None, float | None]:
+        """``(centre, half-size)`` of the square that holds every fingertip the palm dots allow: the
+        dots' centroid, and 1.5 times the hand's reach in units of the dots' largest image spacing
+        (the least foreshortened); ``(None, None)`` (the whole frame) without three dots."""
+        if not _all_finite(palm_uv_px):
+            return None, None
+        p = np.asarray(palm_uv_px, float)
+        spacing = max(float(np.hypot(*(p[a] - p[b]))) for a, b in ((0, 1), (1, 2), (0, 2)))
+        return p.mean(axis=0), 1.5 * self._reach_ratio * spacing
 
     @staticmethod
     def _assign(predicted: np.ndarray, have: np.ndarray, blobs: list[_Blob], gate: float
