@@ -12,6 +12,7 @@ from pathlib import Path
 from tqdm import tqdm
 
 from handposture.camera import load_calibration
+from handposture.color_model import cue_colors
 from handposture.errors import CalibrationError
 from handposture.frames import open_frames
 from handposture.model import load_hand_model
@@ -54,6 +55,7 @@ def track_to_file(input_path: str, out: str, calib: str | None = None, hand: str
     camera = load_calibration(calib_path)
     hand_path = hand or _beside(src, "hand.toml")
     model = load_hand_model(hand_path)
+    cue_colors(model, str(hand_path) if hand_path else "<default hand model>")  # names the file
     tracker = HandTracker(model, camera, smoothing=smoothing)
     frames = open_frames(src, fps, camera.image_size)
     if not Path(out).parent.exists() and str(Path(out).parent):

@@ -124,3 +124,17 @@ def test_servo_refuses_a_track_with_absurd_timing(tmp_path, data_dir, capsys, ki
     assert main(["servo", str(track), "--out", str(tmp_path / "out")]) == 2
     _one_error_line(capsys, words, "--allow-long-track")
     assert not (tmp_path / "out").exists()
+
+
+def test_track_colour_errors_name_the_hand_file(tmp_path, data_dir, capsys):
+    from handposture.video import read_hand_text
+
+    hand = tmp_path / "hand.toml"
+    text = read_hand_text(None)
+    assert "tip_color = [30, 200, 60]" in text
+    hand.write_text(text.replace("tip_color = [30, 200, 60]", "tip_color = [250, 140, 5]"))
+    sample = data_dir / "sample_wave"
+    assert main(["track", str(sample / "glove.mp4"), "--calib", str(sample / "calibration.yaml"),
+                 "--hand", str(hand), "--out", str(tmp_path / "t.jsonl")]) == 2
+    _one_error_line(capsys, f"{hand}: ", "fingers.ring.tip_color")
+    assert not (tmp_path / "t.jsonl").exists()
