@@ -137,13 +137,23 @@ def write_sequence_folder(out_dir: str | os.PathLike, frames: Iterable[tuple[np.
         save_calibration(camera, tmp / CALIBRATION_NAME)
         (tmp / HAND_NAME).write_text(hand_toml_text, encoding="utf-8")
         _replace_folder(tmp, out, overwrite)
-    except BaseException:
+    except BaseException as exc:
         if writer is not None:
             writer.release()
         shutil.rmtree(tmp, ignore_errors=True)
+        if isinstance(exc, OSError):
+            _name_final_paths(exc, tmp, out)
         raise
     return WrittenSequence(out, count, out / FRAMES_DIR, out / VIDEO_NAME, out / CALIBRATION_NAME,
                            out / HAND_NAME, out / TRUTH_NAME)
+
+
+def _name_final_paths(exc: OSError, tmp: Path, out: Path) -> None:
+    """Make an OSError about a file in the temporary folder ``tmp`` name it inside ``out`` instead."""
+    for attr in ("filename", "filename2"):
+        name = getattr(exc, attr)
+        if name is not None and Path(name).is_relative_to(tmp):
+            setattr(exc, attr, str(out / Path(name).relative_to(tmp)))
 
 
 def _replace_folder(new: Path, out: Path, overwrite: bool) -> None:

@@ -66,3 +66,17 @@ def test_render_folder_and_files_have_the_usual_modes(tmp_path, umask_027):
     for name in ("truth.jsonl", "calibration.yaml", "hand.toml", "glove.mp4", "frames/frame_000000.png"):
         assert _mode(out / name) == 0o640, name
     assert [p.name for p in tmp_path.iterdir()] == [out.name]
+
+
+def test_render_errors_name_the_output_folder_not_the_temporary_one(tmp_path, monkeypatch, capsys):
+    import handposture.video as video
+
+    def full_disk(self, *args, **kwargs):
+        raise OSError(errno.ENOSPC, os.strerror(errno.ENOSPC), str(self))
+
+    monkeypatch.setattr(video.Path, "write_text", full_disk)
+    out = tmp_path / "seq"
+    assert main(["render", str(out), "--frames", "2", "--clean"]) == 2
+    err = capsys.readouterr().err
+    assert f"{out}/hand.toml" in err and ".tmp" not in err
+    assert list(tmp_path.iterdir()) == []
