@@ -107,9 +107,9 @@ def run(args) -> int:
         if playback is not None:
             insp.add_servo(playback, arm, scene)
         insp.finish(play=True)
-        print(f"meshcat viewer of {path.name}: {server.web_url}", flush=True)
-        print("open it in a browser; Ctrl-C stops the server", file=sys.stderr, flush=True)
-        try:
+        try:  # from the address on, Ctrl-C and SIGTERM end the serving normally
+            print(f"meshcat viewer of {path.name}: {server.web_url}", flush=True)
+            print("open it in a browser; Ctrl-C stops the server", file=sys.stderr, flush=True)
             if args.seconds is None:
                 while server.process.poll() is None:
                     time.sleep(0.5)
