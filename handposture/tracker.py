@@ -44,11 +44,13 @@ REACQUIRE_FRAMES = 3
 #: Score (see :meth:`HandTracker._pose_score`) by which another hypothesis must beat the tracked one.
 SWITCH_MARGIN = 1.0
 
-#: Evidence for the other P3P branch (see :meth:`HandTracker._other_branch`): decay a frame, clip of
-#: one frame's score difference, level at which the tracker switches, least angle between branches.
-BRANCH_DECAY = 0.7
+#: Evidence for the other P3P branch (see :meth:`HandTracker._other_branch`): weighed every so many
+#: frames, decay per weighing, clip of one weighing's score difference, level at which the tracker
+#: switches, least angle between branches.
+BRANCH_EVERY = 2
+BRANCH_DECAY = 0.5
 BRANCH_CLIP = 4.0
-BRANCH_SWITCH = 8.0
+BRANCH_SWITCH = 6.0
 BRANCH_MIN_ANGLE_DEG = 10.0
 
 #: Dot-size term of an acquisition's hypotheses (see :meth:`HandTracker._size_mismatch`).
@@ -365,11 +367,14 @@ class HandTracker:
     def _other_branch(self, wrist: WristPose, cues: CueSet) -> WristPose | None:
         """The other P3P solution of the tracked dots, when the seen tips have favoured it long enough.
 
-        Each frame adds ``clip(s_tracked - s_other, -4, 4)`` to an evidence decaying by 0.7 a frame
-        (``s`` the :meth:`_pose_score`, lower is better): a branch the tips turn against by 4 points
-        a frame is left on the third frame, while one frame's wrong tip cue is not enough. Branches
-        closer than 10 degrees (near an edge-on view, where they meet) are not told apart.
+        Every second frame adds ``clip(s_tracked - s_other, -4, 4)`` to an evidence halved at each
+        weighing (``s`` the :meth:`_pose_score`, lower is better) and the tracker switches above 6:
+        a branch the tips turn against by 4 points is left on the fourth frame, while one frame's
+        wrong tip cue is not enough. Branches closer than 10 degrees (near an edge-on view, where
+        they meet) are not told apart.
         """
+        if self.since_acquired % BRANCH_EVERY:
+            return None
         if not np.any(cues.tip_seen):
             self.branch_evidence *= BRANCH_DECAY
             return None
