@@ -4,7 +4,8 @@ The project's renderer draws the same motions (``wander`` and ``wave``: free mot
 turning through edge-on palm views) under one departure from the nominal camera at a time: exposure
 0.5-1.3, tone gamma 0.8-1.2, a colour cast of +-10 % per channel, sensor noise sigma up to 8, optical
 blur, MJPEG quality 50-95 and MPEG-4 (``mp4v``) compression, barrel distortion k1 down to -0.35, focal
-length 500-1200 px, 1280x720, a hand scaled 0.85-1.15 and the hand models of ``../shared/spec``;
+length 500-1200 px, 1280x720, a hand scaled 0.85-1.15 and the hand models of ``../shared/spec``, a
+lamp switched on mid-video (exposure 0.55 then 1.2), a webcam-like combination of them;
 plus every sample of ``../shared/data`` (another renderer). Per condition: ok-rate (frames whose palm
 dots are visible), wrist rotation and translation error, visible cue error, the longest stretch on a
 wrong palm branch, tracker frames per second and its time over a bare ``cv2.cvtColor`` to HSV of the
@@ -34,7 +35,8 @@ class Condition:
     """One departure from the nominal camera and hand.
 
     ``group`` names the degradation and ``level`` its value (for the plot); ``focal_px``,
-    ``size_px`` and ``k1`` change the camera; ``hand_scale`` or ``hand_path`` the hand.
+    ``size_px`` and ``k1`` change the camera; ``hand_scale`` or ``hand_path`` the hand;
+    ``effects_after`` replaces ``effects`` from the middle frame on (a lamp switched on).
     """
 
     group: str
@@ -46,6 +48,7 @@ class Condition:
     k1: float = 0.0
     hand_scale: float = 1.0
     hand_path: str | None = None
+    effects_after: CameraEffects | None = None
 
     @property
     def name(self) -> str:
@@ -81,11 +84,13 @@ def conditions(quick: bool = False) -> list[Condition]:
     for i, name in enumerate(("hand_default.toml", "hand_large.toml")):
         if (spec / name).is_file():
             grid.append(Condition("hand_file", i, hand_path=str(spec / name)))
+    # A lamp switched on mid-video: exposure 0.55 then 1.2.
+    grid.append(Condition("lamp", 1, E(exposure=0.55), effects_after=E(exposure=1.2)))
     # A webcam-like combination: all of them at once, at moderate levels.
     grid.append(Condition("webcam", 1, E(exposure=0.7, gamma=1.1, cast_bgr=(0.92, 1.0, 1.08), noise_sigma=5.0,
                                          blur_sigma_px=0.8, jpeg_quality=70), mp4=True, k1=-0.25))
     if quick:
-        keep = {"nominal=0", "exposure=0.5", "noise=8", "mjpeg=50", "mp4=1", "k1=-0.35", "webcam=1"}
+        keep = {"nominal=0", "exposure=0.5", "noise=8", "mjpeg=50", "mp4=1", "k1=-0.35", "lamp=1", "webcam=1"}
         grid = [c for c in grid if c.name in keep]
     return grid
 
@@ -96,7 +101,9 @@ def _frames(condition: Condition, kind: str, n_frames: int, seed: int):
     model, camera = condition.model(), condition.camera()
     pairs = list(render_kind(kind, n_frames, seed=seed, model=model, camera=camera))
     rng = np.random.default_rng(seed)
-    images = [condition.effects.apply(img, rng) for img, _ in pairs]
+    half = len(pairs) // 2
+    images = [(condition.effects if condition.effects_after is None or i < half else condition.effects_after)
+              .apply(img, rng) for i, (img, _) in enumerate(pairs)]
     if condition.mp4:
         images = mpeg4_round_trip(images)
     return images, [tr for _, tr in pairs], model, camera

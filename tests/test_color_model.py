@@ -94,13 +94,15 @@ def test_scaled_hand_model_scales_every_length(model):
         scaled_hand_model(model, 5.0)
 
 
-@pytest.mark.parametrize("effects, mp4", [
-    (CameraEffects(exposure=0.5, noise_sigma=4.0), False),   # an under-exposed, noisy camera
+@pytest.mark.parametrize("effects, after, mp4", [
+    (CameraEffects(exposure=0.5, noise_sigma=4.0), None, False),   # an under-exposed, noisy camera
     (CameraEffects(exposure=0.7, gamma=1.1, cast_bgr=(0.92, 1.0, 1.08), noise_sigma=5.0,
-                   blur_sigma_px=0.8, jpeg_quality=70), True),  # a webcam: MJPEG, then MPEG-4
+                   blur_sigma_px=0.8, jpeg_quality=70), None, True),  # a webcam: MJPEG, then MPEG-4
+    (CameraEffects(exposure=0.55), CameraEffects(exposure=1.2), False),  # a lamp switched on
 ])
-def test_degraded_sequences_stay_tracked(model, effects, mp4):
-    """The wave motion (wrist turning through edge-on views) under a dim or a webcam-like camera:
+def test_degraded_sequences_stay_tracked(model, effects, after, mp4):
+    """The wave motion (wrist turning through edge-on views) under a dim or a webcam-like camera, or
+    a lamp switched on half-way (exposure 0.55 to 1.2):
     tracked on >= 95 % of its frames with the wrist within 3 degrees (median). Before the adaptive
     colour model the bench's exposure-0.5 and webcam conditions tracked 0 frames of either motion."""
     from handposture.render import render_kind
@@ -110,7 +112,8 @@ def test_degraded_sequences_stay_tracked(model, effects, mp4):
     camera = Condition("test", 0).camera()
     pairs = list(render_kind("wave", 40, seed=12, model=model, camera=camera))
     rng = np.random.default_rng(0)
-    images = [effects.apply(img, rng) for img, _ in pairs]
+    images = [(effects if after is None or i < 20 else after).apply(img, rng)
+              for i, (img, _) in enumerate(pairs)]
     if mp4:
         images = mpeg4_round_trip(images)
     tracker = HandTracker(model, camera)
