@@ -358,7 +358,10 @@ class CueDetector:
                     cores = c
                     break
             if cores is None:
-                out.append((centroids[j], float(area), w, h, box))
+                # One dot merged with a bright background it touches (on the hand's silhouette):
+                # its brighter core, if there is one of a dot's size; else the whole component.
+                found = self._bright_cores(vals, x, y, seed_v, peak, expected) if expected else []
+                out.extend(found or [(centroids[j], float(area), w, h, box)])
                 continue
             ys, xs = np.nonzero(comp)
             d2 = (xs[:, None] - cores[None, :, 0]) ** 2 + (ys[:, None] - cores[None, :, 1]) ** 2
@@ -501,8 +504,12 @@ class CueDetector:
 
     def find_whites(self, image_bgr: np.ndarray, predicted: np.ndarray | None, radius: float,
                     half: float | None, max_blobs: int = 3, hsv: np.ndarray | None = None,
-                    origin: tuple[int, int] = (0, 0), shared: tuple | None = None) -> list[_Blob]:
+                    origin: tuple[int, int] = (0, 0), shared: tuple | None = None,
+                    weak: bool | None = None) -> list[_Blob]:
         """Palm-dot blobs near ``predicted`` (or in the whole frame), refined to sub-pixel centres.
+
+        ``weak``: whether a last round keeps blobs with background around them (default: in a
+        whole-frame search only).
 
         ``predicted`` is one position (2,) or several (n, 2); the window then spans them all, grown
         by ``half``, and a blob's distance score is to the nearest of them.
@@ -526,7 +533,8 @@ class CueDetector:
         win = half if half is not None else float(self.width)
         # Last, in a whole-frame search, dots with background around them (on the hand's silhouette)
         # as weak candidates.
-        floors = (0.0,) if predicted is not None else (0.0, WEAK_RING_SCORE)
+        weak = predicted is None if weak is None else weak
+        floors = (0.0, WEAK_RING_SCORE) if weak else (0.0,)
         for floor, level in itertools.product(floors, WHITE_CONTRAST_LEVELS):
             blobs = self._blobs(self._white_mask(hsv, radius, level), origin, predicted, radius, win,
                                 hsv=hsv, white=True, max_blobs=max(max_blobs, 8), ring_floor=floor)
@@ -655,7 +663,9 @@ class CueTracker:
                 if abs(zj - zi) > 1e-6:
                     zk = wi + (wj - wi) / (zj - zi) * (complex(*palm_pred[k]) - zi)
                     guess = np.array([zk.real, zk.imag])
-                    again = [b for b in d.find_whites(image_bgr, guess, radius[k], half, max_blobs=3)
+                    # Pinned down by the two found dots: a dot with background around it will do.
+                    again = [b for b in d.find_whites(image_bgr, guess, radius[k], half, max_blobs=3,
+                                                      weak=True)
                              if min(np.linalg.norm(b.uv - uv[i]), np.linalg.norm(b.uv - uv[j])) > 1.0]
                     if again:
                         b = min(again, key=lambda b: np.linalg.norm(b.uv - guess))
