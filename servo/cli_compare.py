@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from .cli_trials import add_trial_options, progress_bar, trial_config
+from .cli_trials import add_trial_options, notify, progress_bar, trial_config
 from .compare import compare
 from .executors import trial_executor
 
@@ -19,7 +19,7 @@ def register(sub) -> None:
 
 def run(args) -> int:
     cfg = trial_config(args)
-    with trial_executor(args.workers, args.scheduler) as executor:
+    with trial_executor(args.workers, args.scheduler, args.worker_timeout, notify) as executor:
         report = compare(args.n, cfg, args.out, executor=executor, progress=progress_bar(args.n, "trials"),
                          ablation=not args.no_ablation)
     for fs, s in report["feature_sets"].items():

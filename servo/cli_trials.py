@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import json
 import sys
+import time
 from pathlib import Path
 
 from tqdm import tqdm
@@ -12,7 +13,7 @@ from handposture.atomic import atomic_open
 from robots.arm import load_arm
 
 from .errors import UsageError
-from .executors import trial_executor
+from .executors import WORKER_TIMEOUT_S, trial_executor
 from .qp_backends import make_backend
 from .report import json_safe, summarize
 from .setup import load_setup
@@ -25,6 +26,8 @@ def add_trial_options(p) -> None:
     p.add_argument("--workers", type=int, default=1, help="local worker processes (default 1)")
     p.add_argument("--scheduler", default=None, metavar="ADDRESS",
                    help="run on a Dask distributed cluster (tcp://host:port) instead of local processes")
+    p.add_argument("--worker-timeout", type=float, default=WORKER_TIMEOUT_S, metavar="SECONDS",
+                   help=f"with --scheduler: seconds to wait for a worker (default {WORKER_TIMEOUT_S:g})")
     p.add_argument("--robot", default="panda", help="arm (panda or ur5)")
     p.add_argument("--controller", default="qp", choices=("qp", "ibvs"))
     p.add_argument("--solver", default="osqp", help="QP back end (osqp, daqp, any qpsolvers name)")
@@ -54,8 +57,35 @@ def trial_config(args) -> TrialConfig:
     return cfg
 
 
+#: Seconds between plain progress lines when stderr is not a terminal.
+PROGRESS_INTERVAL_S = 5.0
+
+
+def notify(line: str) -> None:
+    """Print a line for people on stderr (waiting, progress)."""
+    print(line, file=sys.stderr, flush=True)
+
+
+def plain_progress(total: int, what: str, interval_s: float = PROGRESS_INTERVAL_S):
+    """A progress callback printing ``WHAT: DONE of TOTAL done`` at most every ``interval_s`` (and at
+    the end): for logs and pipes, where a progress bar would be invisible or garbage."""
+    start = time.monotonic()
+    last = [start]
+
+    def update(done: int, _total: int) -> None:
+        now = time.monotonic()
+        if done == _total or now - last[0] >= interval_s:
+            last[0] = now
+            notify(f"{what}: {done} of {_total} done ({now - start:.0f} s)")
+
+    return update
+
+
 def progress_bar(total: int, what: str):
-    bar = tqdm(total=total, desc=what, unit="trial", file=sys.stderr, disable=None)
+    """A tqdm bar on a terminal, else :func:`plain_progress` lines."""
+    if not sys.stderr.isatty():
+        return plain_progress(total, what)
+    bar = tqdm(total=total, desc=what, unit="trial", file=sys.stderr)
 
     def update(done: int, _total: int) -> None:
         bar.n = done
@@ -79,7 +109,7 @@ def run(args) -> int:
     if args.json and not Path(args.json).resolve().parent.is_dir():
         raise UsageError(f"--json {args.json}: folder {Path(args.json).parent} does not exist; "
                          "create it first")
-    with trial_executor(args.workers, args.scheduler) as executor:
+    with trial_executor(args.workers, args.scheduler, args.worker_timeout, notify) as executor:
         results = run_trials(range(args.n), cfg, executor=executor, progress=progress_bar(args.n, "trials"))
     summary = summarize(results)
     print(f"{'points':>6} {'trials':>6} {'success':>8} {'95% CI':>15} {'failed':>6} {'feat px':>8} "
