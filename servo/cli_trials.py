@@ -17,7 +17,11 @@ from .executors import WORKER_TIMEOUT_S, trial_executor
 from .qp_backends import make_backend
 from .report import json_safe, summarize
 from .setup import load_setup
+from .trial_store import TrialStore
 from .trials import VISION_MODES, TrialConfig, run_trials
+
+#: Default results file of ``handservo trials`` (in the current folder).
+DEFAULT_RESULTS = "handservo-trials.jsonl"
 
 
 def add_trial_options(p) -> None:
@@ -101,6 +105,11 @@ def register(sub) -> None:
     p.add_argument("--n", type=int, default=20, help="number of trials (seeds 0..n-1)")
     add_trial_options(p)
     p.add_argument("--json", default=None, metavar="FILE", help="write every trial's result as JSON")
+    p.add_argument("--results", default=DEFAULT_RESULTS, metavar="FILE",
+                   help="results file every finished trial is added to as it completes, so an interrupted "
+                        f"sweep resumes there (default {DEFAULT_RESULTS})")
+    p.add_argument("--no-results", action="store_true",
+                   help="neither read nor write a results file (run every trial)")
     p.set_defaults(func=run)
 
 
@@ -109,8 +118,14 @@ def run(args) -> int:
     if args.json and not Path(args.json).resolve().parent.is_dir():
         raise UsageError(f"--json {args.json}: folder {Path(args.json).parent} does not exist; "
                          "create it first")
+    store = None if args.no_results else TrialStore(args.results, cfg)
+    if store is not None:
+        resumed = sum(not store.missing(seed, cfg.feature_sets) for seed in range(args.n))
+        if resumed:
+            notify(f"trials: {resumed} of {args.n} seeds already in {args.results}, not run again")
     with trial_executor(args.workers, args.scheduler, args.worker_timeout, notify) as executor:
-        results = run_trials(range(args.n), cfg, executor=executor, progress=progress_bar(args.n, "trials"))
+        results = run_trials(range(args.n), cfg, executor=executor, progress=progress_bar(args.n, "trials"),
+                             store=store)
     summary = summarize(results)
     print(f"{'points':>6} {'trials':>6} {'success':>8} {'95% CI':>15} {'failed':>6} {'feat px':>8} "
           f"{'orient deg':>10} {'pos mm':>7}")

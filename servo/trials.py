@@ -31,7 +31,7 @@ import time
 import traceback
 from collections.abc import Callable, Iterable
 from concurrent.futures import Executor, as_completed
-from dataclasses import asdict, dataclass, field
+from dataclasses import asdict, dataclass, field, replace
 
 import numpy as np
 
@@ -407,29 +407,63 @@ def run_trial(seed: int, config: TrialConfig) -> list[TrialResult]:
 
 
 def run_trials(seeds: Iterable[int], config: TrialConfig, executor: Executor | None = None,
-               progress: Callable[[int, int], None] | None = None) -> list[TrialResult]:
+               progress: Callable[[int, int], None] | None = None, store=None) -> list[TrialResult]:
     """Run many trials, on ``executor`` (any ``concurrent.futures.Executor``: a process pool, a
     Dask ``Client.get_executor()``) or in this process when ``None``.
 
-    ``progress(done, total)`` is called after each trial. Results are sorted by seed, then feature
-    set, whatever order the trials finish in.
+    Parameters
+    ----------
+    seeds, config:
+        The trials: one per seed, each for every feature set of ``config``.
+    executor:
+        Where they run (``None``: here, one after the other).
+    progress:
+        ``progress(done, total)`` is called after each seed (seeds taken from ``store`` count as done).
+    store:
+        A :class:`servo.trial_store.TrialStore`: the feature sets of a seed it holds are not run again,
+        and each seed's results are added to it as soon as they come (a worker that died is not stored,
+        so that seed runs again next time).
+
+    Returns
+    -------
+    list of TrialResult
+        Sorted by seed, then feature set, whatever order the trials finish in.
     """
     seeds = [int(s) for s in seeds]
     results: list[TrialResult] = []
-    if executor is None:
-        for done, seed in enumerate(seeds, start=1):
-            results.extend(run_trial(seed, config))
-            if progress:
-                progress(done, len(seeds))
-    else:
-        futures = {executor.submit(run_trial, seed, config): seed for seed in seeds}
-        for done, future in enumerate(as_completed(futures), start=1):
-            try:
-                results.extend(future.result())
-            except Exception as exc:  # noqa: BLE001 - a worker that died (memory, signal): the sweep goes on
-                results.extend(_failed(futures[future], config.feature_sets,
-                                       f"worker failed: {type(exc).__name__}: {exc}"))
-            if progress:
-                progress(done, len(seeds))
+    todo: list[tuple[int, TrialConfig]] = []
+    for seed in seeds:
+        missing = store.missing(seed, config.feature_sets) if store is not None else config.feature_sets
+        if store is not None:
+            results.extend(store.stored(seed, config.feature_sets))
+        if missing:
+            todo.append((seed, config if missing == config.feature_sets
+                         else replace(config, feature_sets=missing)))
+    done = len(seeds) - len(todo)
+    if progress and done:
+        progress(done, len(seeds))
+    for seed_results, worker_ok in _run_all(todo, executor):
+        results.extend(seed_results)
+        if store is not None and worker_ok:
+            store.add(seed_results)
+        done += 1
+        if progress:
+            progress(done, len(seeds))
     order = {fs: i for i, fs in enumerate(config.feature_sets)}
     return sorted(results, key=lambda r: (r.seed, order.get(r.feature_set, 99)))
+
+
+def _run_all(todo: list[tuple[int, TrialConfig]], executor: Executor | None):
+    """Yield ``(results, worker_ok)`` per trial of ``todo`` as they finish; ``worker_ok`` is False when
+    the worker died (its seed is failed with the reason, but is worth running again)."""
+    if executor is None:
+        for seed, cfg in todo:
+            yield run_trial(seed, cfg), True
+        return
+    futures = {executor.submit(run_trial, seed, cfg): (seed, cfg) for seed, cfg in todo}
+    for future in as_completed(futures):
+        seed, cfg = futures[future]
+        try:
+            yield future.result(), True
+        except Exception as exc:  # noqa: BLE001 - a worker that died (memory, signal): the sweep goes on
+            yield _failed(seed, cfg.feature_sets, f"worker failed: {type(exc).__name__}: {exc}"), False

@@ -29,7 +29,8 @@ def test_compare_writes_the_report(tmp_path, capsys):
     assert "| success rate |" in (out / "report.md").read_text()
 
 
-def test_trials_json_and_bad_options(tmp_path, capsys):
+def test_trials_json_and_bad_options(tmp_path, capsys, monkeypatch):
+    monkeypatch.chdir(tmp_path)  # the default results file
     path = tmp_path / "t.json"
     assert main(["trials", "--n", "1", "--features", "3", "--vision", "truth", "--json", str(path)]) == 0
     data = json.loads(path.read_text())
