@@ -40,8 +40,9 @@ from dataclasses import dataclass, field
 import cv2
 import numpy as np
 
-from .color_model import CueColors, cue_colors
+from .color_model import CueColors, cue_colors, tip_ranges
 from .model import FINGER_NAMES, HandModel
+from .tip_circle import unoccluded_circle
 
 #: Blobs scoring below this are rejected.
 MIN_SCORE = 0.15
@@ -49,6 +50,12 @@ MIN_SCORE = 0.15
 #: Palm-dot seeding, tried in turn until enough dots are found: the scene's brightness threshold
 #: alone (None), then with bright spots on their surround at these fractions of the brightest spot.
 WHITE_CONTRAST_LEVELS: tuple[float | None, ...] = (None, 0.8)
+
+#: A tip blob covering this fraction of its fitted disk keeps its centroid (see _tip_centre).
+WHOLE_DISK_FRACTION = 1.01
+
+#: Widening of a tip's hue tolerance for the mask whose outline is fitted with a circle.
+OUTLINE_HUE_FACTOR = 1.6
 
 #: Least ring factor of a white blob in the last round of a whole-frame search (see find_whites).
 WEAK_RING_SCORE = 0.25
@@ -190,6 +197,16 @@ class CueDetector:
         a, b = m[1] - m[0], m[2] - m[0]
         self._model_winding = np.sign(np.cross(a, b)[1])
 
+    @property
+    def _loose_ranges(self) -> tuple:
+        """:meth:`_tip_mask`'s loose ranges, computed once per colour model."""
+        c = self.colors
+        if getattr(self, "_loose_for", None) is not c:
+            self._loose_cache = tip_ranges(c.tip_hue, OUTLINE_HUE_FACTOR * c.tip_tolerance,
+                                           c.tip_min_saturation, c.min_value)
+            self._loose_for = c
+        return self._loose_cache
+
     # -------------------------------------------------------------- segmentation
     def _window(self, uv: np.ndarray, half: float) -> tuple[int, int, int, int]:
         u, v = float(uv[0]), float(uv[1])
@@ -199,8 +216,10 @@ class CueDetector:
         v1 = min(self.height, math.ceil(v + half) + 1)
         return u0, v0, u1, v1
 
-    def _tip_mask(self, hsv: np.ndarray, k: int) -> np.ndarray:
-        parts = self.colors.tip_ranges[k]
+    def _tip_mask(self, hsv: np.ndarray, k: int, loose: bool = False) -> np.ndarray:
+        """Pixels of tip ``k``'s colour; ``loose``: with the hue tolerance widened by
+        :data:`OUTLINE_HUE_FACTOR` (the shaded limb of the sphere drifts in hue), for its outline."""
+        parts = self._loose_ranges[k] if loose else self.colors.tip_ranges[k]
         mask = cv2.inRange(hsv, parts[0][0], parts[0][1])
         if len(parts) > 1:
             mask |= cv2.inRange(hsv, parts[1][0], parts[1][1])
@@ -500,7 +519,30 @@ class CueDetector:
                 return None
         hsv = self.window_hsv(image_bgr, (u0, v0, u1, v1), shared)
         blobs = self._blobs(self._tip_mask(hsv, k), (u0, v0), predicted, radius, half)
-        return blobs[0] if blobs else None
+        if not blobs:
+            return None
+        return self._tip_centre(hsv, self._tip_mask(hsv, k, loose=True), blobs[0], (u0, v0))
+
+    def _tip_centre(self, hsv: np.ndarray, mask: np.ndarray, blob: _Blob,
+                    origin: tuple[int, int]) -> _Blob:
+        """The blob with its centre moved to the disk fitted to its unoccluded outline
+        (:func:`handposture.tip_circle.unoccluded_circle`) in the loose colour ``mask``, when the
+        outline allows a fit and the blob covers less than :data:`WHOLE_DISK_FRACTION` of that disk
+        (a partly hidden tip, whose centroid is pulled away from the centre)."""
+        r = math.sqrt(blob.area / math.pi)
+        half = int(math.ceil(2.2 * r)) + 3
+        lu, lv = float(blob.uv[0]) - origin[0], float(blob.uv[1]) - origin[1]
+        x0, y0 = max(0, int(lu) - half), max(0, int(lv) - half)
+        x1, y1 = min(mask.shape[1], int(lu) + half + 1), min(mask.shape[0], int(lv) + half + 1)
+        c = self.colors
+        patch = hsv[y0:y1, x0:x1]
+        fit = unoccluded_circle(np.ascontiguousarray(mask[y0:y1, x0:x1]), np.ascontiguousarray(patch[..., 2]),
+                                c.glove_value + 0.35 * c.dot_contrast, np.array([lu - x0, lv - y0]), r,
+                                saturation=np.ascontiguousarray(patch[..., 1]))
+        if fit is None or blob.area >= WHOLE_DISK_FRACTION * math.pi * fit[1] ** 2:
+            return blob  # no arc to fit, or the disk is nearly whole: its centroid is the better centre
+        centre, _ = fit
+        return _Blob(centre + [x0 + origin[0], y0 + origin[1]], blob.area, blob.score, blob.weak)
 
     def find_whites(self, image_bgr: np.ndarray, predicted: np.ndarray | None, radius: float,
                     half: float | None, max_blobs: int = 3, hsv: np.ndarray | None = None,
