@@ -7,9 +7,10 @@ arc of the projected disk wherever the tip is seen against something else than t
 boundary pixels whose outside neighbour (two pixels along the outward direction) is glove-dark (or
 the tip itself) are occlusion edges and are dropped, with a few outline points on either side,
 where the edge bends and blurs into the occluder. Each remaining boundary pixel is moved to the
-sub-pixel edge along its outward direction ``n``: where the saturation ``S(p + t n)``, sampled at ``t = -2..2`` pixels,
-crosses halfway between its inside and outside levels (the tip is saturated, the background
-much less; an anti-aliased or blurred edge is located at its middle, not at the mask's threshold).
+sub-pixel edge along its outward direction ``n``: where the saturation ``S(p + t n)``, sampled at
+``t = -2..2`` pixels, crosses halfway between its inside and outside levels (the tip is saturated,
+the background much less; an anti-aliased or blurred edge is located at its middle, not at the
+mask's threshold).
 A circle is fitted to these edge points by algebraic least squares (Kasa): with
 ``z_i = u_i^2 + v_i^2``,
 
