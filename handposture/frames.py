@@ -2,7 +2,9 @@
 
 :func:`open_frames` returns a :class:`FrameSource` that yields :class:`InputFrame` one at a time
 (memory does not grow with the sequence's length). A frame that cannot be decoded is yielded with
-``image`` None and a ``reason`` so that the track goes on; an unreadable video, an empty folder or a
+``image`` None and a ``reason`` so that the track goes on, also through a corrupt stretch of a video
+(up to :data:`MAX_DECODE_FAILURES` frames in a row; FFmpeg's own log lines are silenced, see
+``handposture/__init__.py``); an unreadable video, an empty folder or a
 frame size that does not match the calibration raise :class:`VideoInputError` naming the problem.
 """
 
@@ -23,6 +25,10 @@ IMAGE_SUFFIXES = (".png", ".jpg", ".jpeg")
 
 #: Frame rate of a folder of images (io-formats.md).
 DEFAULT_FPS = 30.0
+
+#: Undecodable video frames in a row after which reading stops (10 s at 30 frames/s); a shorter
+#: corrupt stretch is reported frame by frame and reading goes on after it.
+MAX_DECODE_FAILURES = 300
 
 
 @dataclass(frozen=True)
@@ -52,6 +58,10 @@ class FrameSource:
                  expected_size: tuple[int, int] | None = None):
         self.path = Path(path)
         self.expected_size = expected_size
+        #: Frames yielded without an image because they could not be decoded (counted while iterating).
+        self.undecodable = 0
+        #: Why a video's reading stopped before its end (None if it did not), set while iterating.
+        self.stopped_early: str | None = None
         if not self.path.exists():
             raise VideoInputError(f"{self.path}: no such video file or image folder")
         if self.path.is_dir():
@@ -98,6 +108,7 @@ class FrameSource:
             for i, f in enumerate(self.files):
                 image = cv2.imread(str(f), cv2.IMREAD_COLOR)
                 if image is None:
+                    self.undecodable += 1
                     yield InputFrame(i, i / self.fps, None, f"cannot decode image {f.name}")
                     continue
                 if i == 0:
@@ -110,25 +121,46 @@ class FrameSource:
                     continue
                 yield InputFrame(i, i / self.fps, image)
             return
+        yield from self._video_frames()
+
+    def _video_frames(self) -> Iterator[InputFrame]:
+        """The frames of a video. A run of undecodable frames is yielded as frames with a reason when
+        good frames follow it (or the container's frame count says they are frames), and reading goes
+        on past it unless it is longer than :data:`MAX_DECODE_FAILURES`; then :attr:`stopped_early`
+        says where and why."""
+        self.undecodable, self.stopped_early = 0, None
         cap = cv2.VideoCapture(str(self.path))
         try:
             i = 0
-            failures = 0
-            while True:
+            failed: list[int] = []  # the current run of undecodable frames, not yet yielded
+            while self.count is None or i < self.count:
                 ok, image = cap.read()
-                if not ok or image is None:
-                    # A corrupt frame inside the stream: report it and go on while frames remain.
-                    if self.count is not None and i < self.count and failures < 5:
-                        failures += 1
-                        yield InputFrame(i, i / self.fps, None, "video frame could not be decoded")
-                        i += 1
-                        continue
+                if ok and image is not None:
+                    yield from self._undecodable(failed)
+                    yield InputFrame(i, i / self.fps, image)
+                elif len(failed) >= MAX_DECODE_FAILURES:
+                    if self.count is not None:  # else: the end of the stream, or no way to tell
+                        self._stop_early(i - len(failed))
                     break
-                failures = 0
-                yield InputFrame(i, i / self.fps, image)
+                else:
+                    failed.append(i)
                 i += 1
+            if self.count is not None:  # frames the container counts are frames, even at the end
+                yield from self._undecodable(failed)
         finally:
             cap.release()
+
+    def _undecodable(self, failed: list[int]) -> Iterator[InputFrame]:
+        for k in failed:
+            self.undecodable += 1
+            yield InputFrame(k, k / self.fps, None, "video frame could not be decoded")
+        failed.clear()
+
+    def _stop_early(self, first_bad: int) -> None:
+        of = f" of the {self.count} the video holds" if self.count is not None else ""
+        self.stopped_early = (f"{self.path}: no frame could be decoded from frame {first_bad} on "
+                              f"({MAX_DECODE_FAILURES} failures in a row); read stopped there, {first_bad} "
+                              f"frames read{of}")
 
 
 def open_frames(path: str | os.PathLike, fps: float | None = None,

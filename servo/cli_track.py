@@ -44,7 +44,15 @@ def _beside(input_path: Path, name: str) -> Path | None:
 
 def track_to_file(input_path: str, out: str, calib: str | None = None, hand: str | None = None,
                   fps: float | None = None, smoothing: bool = True, progress: bool = True) -> dict:
-    """Track ``input_path`` into ``out``; returns counts ``{"frames", "ok"}``."""
+    """Track ``input_path`` into ``out``.
+
+    Returns
+    -------
+    dict
+        ``{"frames", "ok", "undecodable", "stopped_early"}``: frames written, frames tracked, frames
+        that could not be decoded (written as ``ok: false`` with the reason) and, when a video's
+        reading stopped before its end, why (else None).
+    """
     src = Path(input_path)
     if not src.exists():
         raise UsageError(f"{src}: no such video file or image folder")
@@ -64,7 +72,7 @@ def track_to_file(input_path: str, out: str, calib: str | None = None, hand: str
     n = 0
     with TrackWriter(out, model) as writer:
         for item in tqdm(frames, total=len(frames) or None, desc="track", unit="frame", file=sys.stderr,
-                         disable=not progress, leave=False):
+                         disable=None if progress else True, leave=False):  # None: off unless a terminal
             if item.image is None:
                 record = tracker.lost(item.index, item.time_s, item.reason)
             else:
@@ -72,11 +80,17 @@ def track_to_file(input_path: str, out: str, calib: str | None = None, hand: str
             writer.write(record)
             ok += record.ok
             n += 1
-    return {"frames": n, "ok": ok}
+    return {"frames": n, "ok": ok, "undecodable": frames.undecodable, "stopped_early": frames.stopped_early}
 
 
 def run(args) -> int:
     counts = track_to_file(args.input, args.out, args.calib, args.hand, args.fps, smoothing=not args.raw,
                            progress=True)
-    print(f"track: {counts['ok']} of {counts['frames']} frames tracked; wrote {args.out}")
+    if counts["stopped_early"]:
+        print(f"handservo track: warning: {counts['stopped_early']}", file=sys.stderr)
+    lost = f", {counts['undecodable']} could not be decoded" if counts["undecodable"] else ""
+    print(f"track: {counts['ok']} of {counts['frames']} frames tracked{lost}; wrote {args.out}")
+    if counts["undecodable"]:
+        print(f"handservo track: warning: {counts['undecodable']} frames of {args.input} could not be "
+              "decoded; they are in the track as ok: false with the reason", file=sys.stderr)
     return 0

@@ -66,3 +66,63 @@ def test_bad_inputs_clear_errors(tmp_path, folder, capsys):
     assert "tip_color" in capsys.readouterr().err
     assert not out.exists()  # nothing half-written
     assert not list(tmp_path.glob(".t.jsonl.*"))
+
+
+def _corrupt_mp4(data_dir, tmp_path, frames=55):
+    """The sample wave's first frames as an MP4 with a stretch of its bytes overwritten: a dozen or so
+    frames in the middle that FFmpeg cannot decode, then good ones."""
+    src = data_dir / "sample_wave"
+    cap = cv2.VideoCapture(str(src / "glove.mp4"))
+    images = [cap.read()[1] for _ in range(frames)]
+    video = tmp_path / "corrupt.mp4"
+    writer = cv2.VideoWriter(str(video), cv2.VideoWriter_fourcc(*"mp4v"), 30.0, (640, 480))
+    for image in images:
+        writer.write(image)
+    writer.release()
+    data = bytearray(video.read_bytes())
+    a, b = int(0.3 * len(data)), int(0.55 * len(data))
+    data[a:b] = np.random.default_rng(1).integers(0, 256, b - a, dtype=np.uint8).tobytes()
+    video.write_bytes(bytes(data))
+    shutil.copy(src / "calibration.yaml", tmp_path / "calibration.yaml")
+    return video
+
+
+def test_a_corrupt_stretch_of_a_video_is_reported_and_read_past(data_dir, tmp_path, capfd):
+    video = _corrupt_mp4(data_dir, tmp_path)
+    out = tmp_path / "track.jsonl"
+    assert main(["track", str(video), "--out", str(out)]) == 0
+    lines = [json.loads(x) for x in out.read_text().splitlines()]
+    assert [x["frame"] for x in lines] == list(range(55))  # nothing after the stretch is lost
+    bad = [x["frame"] for x in lines if not x["ok"] and "could not be decoded" in x.get("reason", "")]
+    assert len(bad) > 5 and bad == list(range(bad[0], bad[0] + len(bad)))
+    assert sum(x["ok"] for x in lines if x["frame"] > bad[-1]) >= 10
+    captured = capfd.readouterr()
+    assert f"{len(bad)} could not be decoded" in captured.out
+    warning = (f"handservo track: warning: {len(bad)} frames of {video} could not be decoded; they are "
+               "in the track as ok: false with the reason")
+    assert captured.err.count(warning) == 1, captured.err
+
+
+def test_ffmpeg_adds_no_stderr_lines(data_dir, tmp_path):
+    import os
+    import subprocess
+    import sys
+
+    video = _corrupt_mp4(data_dir, tmp_path)
+    env = {k: v for k, v in os.environ.items() if not k.startswith("OPENCV_")}
+    run = subprocess.run([sys.executable, "-m", "servo.cli", "track", str(video), "--out",
+                          str(tmp_path / "t.jsonl")], capture_output=True, text=True, env=env, timeout=120)
+    assert run.returncode == 0, run.stderr
+    # Only the project's warning, none of FFmpeg's ("[mpeg4 @ 0x...] header damaged").
+    lines = [line for line in run.stderr.splitlines() if line.strip()]
+    assert len(lines) == 1 and lines[0].startswith("handservo track: warning: 12 frames"), run.stderr
+
+
+def test_reading_stops_after_too_many_undecodable_frames_and_says_so(data_dir, tmp_path, monkeypatch):
+    from handposture import frames
+
+    monkeypatch.setattr(frames, "MAX_DECODE_FAILURES", 4)
+    source = frames.open_frames(_corrupt_mp4(data_dir, tmp_path))
+    items = list(source)
+    assert source.stopped_early and "no frame could be decoded from frame" in source.stopped_early
+    assert source.undecodable == 4 and [f.index for f in items] == list(range(len(items)))
