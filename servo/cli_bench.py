@@ -6,6 +6,7 @@ import sys
 from pathlib import Path
 
 from . import bench
+from .outputs import check_output_file
 
 
 def register(sub) -> None:
@@ -21,6 +22,8 @@ def register(sub) -> None:
 
 
 def run(args) -> int:
+    if args.json:
+        check_output_file(args.json, "--json")
     only = [s.strip() for s in args.only.split(",") if s.strip()] if args.only else None
     results = bench.run_bench(only=only, quick=args.quick,
                               progress=lambda msg: print(msg, file=sys.stderr, flush=True))

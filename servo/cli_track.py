@@ -20,6 +20,7 @@ from handposture.track import TrackWriter
 from handposture.tracker import HandTracker
 
 from .errors import UsageError
+from .outputs import check_output_file
 
 
 def register(sub) -> None:
@@ -56,6 +57,7 @@ def track_to_file(input_path: str, out: str, calib: str | None = None, hand: str
     src = Path(input_path)
     if not src.exists():
         raise UsageError(f"{src}: no such video file or image folder")
+    check_output_file(out, "--out")
     calib_path = calib or _beside(src, "calibration.yaml")
     if calib_path is None:
         raise CalibrationError("no calibration given and no calibration.yaml beside the input; "

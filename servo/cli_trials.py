@@ -5,7 +5,6 @@ from __future__ import annotations
 import json
 import sys
 import time
-from pathlib import Path
 
 from tqdm import tqdm
 
@@ -14,6 +13,7 @@ from robots.arm import load_arm
 
 from .errors import UsageError
 from .executors import WORKER_TIMEOUT_S, trial_executor
+from .outputs import check_output_file
 from .qp_backends import make_backend
 from .report import json_safe, summarize
 from .setup import load_setup
@@ -115,9 +115,8 @@ def register(sub) -> None:
 
 def run(args) -> int:
     cfg = trial_config(args)
-    if args.json and not Path(args.json).resolve().parent.is_dir():
-        raise UsageError(f"--json {args.json}: folder {Path(args.json).parent} does not exist; "
-                         "create it first")
+    if args.json:
+        check_output_file(args.json, "--json")
     store = None if args.no_results else TrialStore(args.results, cfg)
     if store is not None:
         resumed = sum(not store.missing(seed, cfg.feature_sets) for seed in range(args.n))

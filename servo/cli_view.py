@@ -12,6 +12,7 @@ import time
 from pathlib import Path
 
 from .errors import UsageError
+from .outputs import check_output_file
 
 
 def register(sub) -> None:
@@ -63,6 +64,8 @@ def run(args) -> int:
         raise UsageError(f"--port {args.port}: not a TCP port; give a number between 1 and 65535")
     if args.seconds is not None and args.seconds < 0:
         raise UsageError("--seconds must not be negative")
+    if args.html:
+        check_output_file(args.html, "--html")
     playback = track = truth = model = arm = scene = None
     if _is_npz(path):
         playback = load_playback(path)

@@ -1,0 +1,38 @@
+"""Checks of output paths, made before the work so that a bad one fails at once, not after it."""
+
+from __future__ import annotations
+
+import os
+from pathlib import Path
+
+from .errors import UsageError
+
+
+def check_output_file(path: str | os.PathLike, option: str) -> Path:
+    """Refuse an output file path that is a folder or whose folder does not exist.
+
+    Parameters
+    ----------
+    path:
+        Where a file will be written.
+    option:
+        The option that gave it (``--out``, ``--json`` ...), named in the error.
+
+    Returns
+    -------
+    Path
+        ``path``.
+
+    Raises
+    ------
+    UsageError
+        Naming the path, what is wrong and what to do.
+    """
+    path = Path(path)
+    if path.is_dir():
+        raise UsageError(f"{option} {path}: is a folder; pass a file name (e.g. {path / 'out'}"
+                         f"{'.json' if option == '--json' else ''}) or remove the folder")
+    folder = path.parent if str(path.parent) else Path(".")
+    if not folder.is_dir():
+        raise UsageError(f"{option} {path}: folder {folder} does not exist; create it first")
+    return path
