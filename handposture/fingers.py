@@ -228,6 +228,31 @@ class FingerSolver:
             return fast
         return self._tail_arrays(origin, dirs, q0, score, best, seen, pred)
 
+    def fit_scored(self, rotation: np.ndarray, translation_m: np.ndarray, rays_camera: np.ndarray,
+                   seen: np.ndarray, score: np.ndarray, predicted_rad: np.ndarray | None = None) -> FingerFit:
+        """Fit index..little at the abduction that maximises a given ``score`` (4, K) over
+        :attr:`q0_grid` (for instance a filter's log posterior), refined by a parabola through the
+        best sample and its neighbours, then solved exactly. Other arguments as :meth:`fit`
+        (``predicted_rad`` only fills the unseen rows)."""
+        R = np.asarray(rotation, float)
+        t = np.asarray(translation_m, float)
+        seen = np.asarray(seen, bool)
+        pred = None if predicted_rad is None else np.asarray(predicted_rad, float)
+        origin = -(R.T @ t)
+        dirs = np.where(seen[:, None], np.asarray(rays_camera, float), np.array([0.0, 0.0, 1.0])) @ R
+        score = np.asarray(score, float)
+        rows, K = np.arange(4), score.shape[1]
+        best = np.argmax(score, axis=1)
+        bl, br = np.clip(best - 1, 0, K - 1), np.clip(best + 1, 0, K - 1)
+        f0, fl, fr = score[rows, best], score[rows, bl], score[rows, br]
+        denom = fl - 2 * f0 + fr
+        inner = (best > 0) & (best < K - 1) & (denom < -1e-12)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            off = np.where(inner, np.clip(0.5 * (fl - fr) / denom, -0.5, 0.5), 0.0)
+        q0 = self.q0_grid[rows, best] + off * (self.upper[:, 0] - self.lower[:, 0]) / (K - 1)
+        zero = np.zeros(4, int)
+        return self._tail_arrays(origin, dirs, q0[:, None], np.zeros((4, 1)), zero, seen, pred)
+
     def _tail_arrays(self, origin, dirs, q0, score, best, seen, pred) -> FingerFit:
         """The fit after the grid search, as arrays (all four fingers at once)."""
         rows = np.arange(4)

@@ -22,7 +22,8 @@ from .camera import PinholeCamera
 from .color_model import ColorAdapter, cue_colors
 from .cues import CuePrediction, CueSet, CueTracker
 from .errors import TrackingError
-from .fingers import FingerSolver
+from .finger_filter import FamilyFilter
+from .fingers import FingerFit, FingerSolver
 from .kinematics import finger_points_hand
 from .model import FINGER_NAMES, HandModel
 from .occlusion import OcclusionModel
@@ -168,9 +169,15 @@ class HandTracker:
     smoothing:
         Write the One Euro filtered posture (True) or the raw per-frame fit (False). The filter
         always serves the prediction.
+    finger_filter:
+        Choose index..little's abduction by the filter over their families in time
+        (:mod:`handposture.finger_filter`) instead of the paper's rule with the prediction term.
+        Off by default: on the bench it made the visible tips worse (see the tracking section's
+        ``filter mm`` column).
     """
 
-    def __init__(self, model: HandModel, camera: PinholeCamera, smoothing: bool = True):
+    def __init__(self, model: HandModel, camera: PinholeCamera, smoothing: bool = True,
+                 finger_filter: bool = False):
         self.model = model
         self.camera = camera
         self.colors = ColorAdapter(cue_colors(model))
@@ -187,11 +194,15 @@ class HandTracker:
         #: Sphere radius of each cue, markers then tips (m).
         self._cue_radius_m = np.concatenate([np.full(3, model.marker_radius_m),
                                              np.full(5, model.tip_radius_m)])
+        self.family = (FamilyFilter(self.fingers.q0_grid, self.fingers.rest_q0[:, 0])
+                       if finger_filter else None)
         self.reset()
 
     def reset(self) -> None:
         self.cues.reset()
         self.smoother.reset()
+        if self.family is not None:
+            self.family.reset()
         self.previous: HandPosture | None = None
         self.lost_frames = 0
         self.since_acquired = 0
@@ -393,6 +404,22 @@ class HandTracker:
         self.branch_evidence = BRANCH_DECAY * self.branch_evidence + gain
         return other if self.branch_evidence > BRANCH_SWITCH else None
 
+    # -------------------------------------------------------------- fingers
+    def _fit_fingers(self, R: np.ndarray, t: np.ndarray, rays: np.ndarray, seen: np.ndarray,
+                     q_pred: np.ndarray | None) -> FingerFit:
+        """index..little: by the filter over their families (:mod:`handposture.finger_filter`), or
+        without it by the paper's rule with the prediction term (:meth:`FingerSolver.fit`). After an
+        acquisition or a switch of hypothesis (``q_pred`` None) the filter starts afresh."""
+        if self.family is None:
+            return self.fingers.fit(R, t, rays, seen, q_pred)
+        if q_pred is None:
+            self.family.reset()
+        origin = -(R.T @ t)
+        dirs = np.where(seen[:, None], rays, np.array([0.0, 0.0, 1.0])) @ R
+        cand, margin, _ = self.fingers.evaluate(origin, dirs, self.fingers.q0_grid)
+        log_post = self.family.update(cand, margin, seen)
+        return self.fingers.fit_scored(R, t, rays, seen, log_post, q_pred)
+
     # -------------------------------------------------------------- main
     def lost(self, frame: int, time_s: float, reason: str, cues: CueSet | None = None) -> TrackFrame:
         """An ``ok: false`` frame; drops the history after :data:`LOST_RESET_FRAMES` such frames."""
@@ -427,7 +454,7 @@ class HandTracker:
         q = self.rest_rad.copy() if q_pred is None else q_pred.copy()
         seen = cues.tip_seen
         rays = self.camera.lines_of_sight(np.nan_to_num(cues.tip_uv_px))
-        fit = self.fingers.fit(R, t, rays[1:], seen[1:], None if q_pred is None else q_pred[1:])
+        fit = self._fit_fingers(R, t, rays[1:], seen[1:], None if q_pred is None else q_pred[1:])
         q[1:] = np.where(seen[1:, None], fit.angles_rad, q[1:])
         unreachable = np.nonzero(seen[1:] & ~fit.reachable)[0]
         for i in unreachable:

@@ -44,6 +44,11 @@ def evaluate(frames, truths, model, camera, ambiguity: bool = True) -> dict:
     result.update(tracker_fps=len(frames) / track_s, hsv_fps=len(frames) / hsv_s)
     if ambiguity:
         result.update(_ambiguity(truths, model, camera))
+        # Ablation: index..little by the filter over their families in time instead of the rule.
+        filtered = HandTracker(model, camera, finger_filter=True)
+        outs = [filtered.track(img, i, tr.time_s)
+                for i, (img, tr) in enumerate(zip(frames, truths, strict=True))]
+        result["finger_filter_visible_tip_mm_median"] = track_accuracy(outs, truths)["visible_tip_mm_median"]
     return result
 
 
@@ -156,11 +161,13 @@ def table(results: dict) -> str:
             ("lat mm", "visible_tip_lateral_mm_median", 1, ".1f"),
             ("rule mm", "fit_true_cues_tip_mm_median", 1, ".1f"),
             ("q0* mm", "oracle_abduction_tip_mm_median", 1, ".1f"),
+            ("filter mm", "finger_filter_visible_tip_mm_median", 1, ".1f"),
             ("fps", "tracker_fps", 1, ".0f"), ("fps+dec", "tracker_fps_with_decoding", 1, ".0f"),
             ("hsv fps", "hsv_fps", 1, ".0f")]
     lines = ["targets: ok>=99% rot<=2° t<=5mm vis<=8mm occ<=20mm cue<=0.5px fps>=500 (no decoding)",
              "rule mm / q0* mm: index..little tip error with the true wrist and exact cues, by the "
-             "tracker's abduction rule / with the true abduction (what limits vis mm)",
+             "tracker's abduction rule / with the true abduction (what limits vis mm); filter mm: vis mm "
+             "with the filter over the abduction families in time (handposture.finger_filter)",
              f"{'sequence':<20}" + "".join(f"{c[0]:>9}" for c in cols)]
     for name, r in results.items():
         cells = []
