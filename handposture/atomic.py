@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import contextlib
 import os
+import shutil
 import stat
 import tempfile
 from collections.abc import Iterator
@@ -122,3 +123,57 @@ def atomic_open(path: str | os.PathLike, mode: str = "w", encoding: str | None =
         encoding = None
     with atomic_path(path) as tmp, open(tmp, mode, encoding=encoding) as handle:
         yield handle
+
+
+def replace_folder(new: Path, out: Path) -> None:
+    """Rename the folder ``new`` onto ``out``; an existing ``out`` is moved aside first, removed after,
+    and put back if the second rename fails or is interrupted."""
+    if not out.exists():
+        os.replace(new, out)
+        return
+    old = make_temp_folder(out)
+    old.rmdir()
+    os.replace(out, old)
+    try:
+        os.replace(new, out)
+    except BaseException:
+        with contextlib.suppress(OSError):
+            os.replace(old, out)
+        raise
+    shutil.rmtree(old, ignore_errors=True)
+
+
+@contextlib.contextmanager
+def atomic_folder(target: str | os.PathLike, marker: str | None = None) -> Iterator[Path]:
+    """Yield a hidden temporary folder beside ``target``; swap it in for ``target`` as a whole when the
+    block succeeds, remove it otherwise (an error, Ctrl-C, SIGTERM): ``target`` then holds the old set of
+    files or the new one, never a mix, and a ``target`` that did not exist does not appear.
+
+    Parameters
+    ----------
+    target:
+        The output folder. Its parent must exist.
+    marker:
+        A file name an existing, non-empty ``target`` must hold to be replaced (a previous output of
+        the same kind), so that a folder of other files is never swept away.
+
+    Raises
+    ------
+    FileNotFoundError, NotADirectoryError, FileExistsError
+        The parent folder is missing, ``target`` is a file, or it holds other files (no ``marker``).
+    """
+    target = Path(target)
+    folder = _folder_of(target)
+    if not folder.is_dir():
+        raise FileNotFoundError(f"cannot write {target}: folder {folder} does not exist; create it first")
+    if target.exists() and not target.is_dir():
+        raise NotADirectoryError(f"cannot write {target}: it exists and is not a folder; choose another name")
+    if target.is_dir() and any(target.iterdir()) and marker and not (target / marker).exists():
+        raise FileExistsError(f"{target} holds other files (no {marker}); it would be replaced as a whole: "
+                              "choose a new or empty folder")
+    tmp = make_temp_folder(target)
+    try:
+        yield tmp
+        replace_folder(tmp, target)
+    finally:
+        shutil.rmtree(tmp, ignore_errors=True)

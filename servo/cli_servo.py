@@ -5,7 +5,7 @@ from __future__ import annotations
 import json
 from pathlib import Path
 
-from handposture.atomic import atomic_open
+from handposture.atomic import atomic_folder, atomic_open
 from handposture.camera import load_calibration
 from handposture.model import load_hand_model
 from handposture.track import load_track
@@ -52,10 +52,18 @@ def run(args) -> int:
     config = TrialConfig(robot=args.robot, feature_sets=(point_set,), solver=args.solver,
                          controller=args.controller)
     out = Path(args.out)
-    log = servo_desired(desired, arm, scene, point_set, config)
-    out.mkdir(parents=True, exist_ok=True)
+    with atomic_folder(out, marker="summary.json") as tmp:  # swapped in as a whole: old set or new set
+        log, figures, bridged, summary = _servo_into(tmp, args, frames, desired, arm, scene, point_set,
+                                                     config)
+    _print_done(out, log, frames, figures, bridged, summary, point_set, config)
+    return 0
+
+
+def _servo_into(out: Path, args, frames, desired, arm, scene, point_set: str, config: TrialConfig):
+    """Servo and write the log, summary and plots into the folder ``out``."""
     from .viewer.log_file import ServoPlayback, save_playback
 
+    log = servo_desired(desired, arm, scene, point_set, config)
     save_playback(ServoPlayback.from_log(log, args.robot, point_set), out / "log.npz")
     figures = log_figures(log)
     bridged = sum(s != "tracked" for s in desired.sources)
@@ -68,6 +76,12 @@ def run(args) -> int:
     plot_image_trajectories({point_set: record}, out / "image_trajectories.png",
                             (scene.camera.width_px, scene.camera.height_px))
     plot_errors_over_time({point_set: record}, out / "errors_over_time.png")
+    return log, figures, bridged, summary
+
+
+def _print_done(out: Path, log, frames, figures: dict, bridged: int, summary: dict, point_set: str,
+                config: TrialConfig) -> None:
+    """The two lines for people after a servo run."""
     print(f"servoed {len(log.time_s)} steps on {len(frames)} frames ({summary['ok_frames']} ok, {bridged} "
           f"bridged or held) with {point_set} points: feature error {figures['feature_error_px_rms']:.2f} px "
           f"RMS, orientation {figures['orientation_error_deg_rms']:.2f} deg RMS, position "
@@ -77,4 +91,3 @@ def run(args) -> int:
           f"{1000 * config.latency_s:g} ms latency)")
     print(f"wrote {out}/log.npz (handservo view {out}/log.npz), summary.json, image_trajectories.png, "
           "errors_over_time.png")
-    return 0

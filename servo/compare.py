@@ -14,6 +14,8 @@ from concurrent.futures import Executor
 from dataclasses import replace
 from pathlib import Path
 
+from handposture.atomic import atomic_folder
+
 from .report import write_report
 from .trials import TrialConfig, TrialRecord, _model, _setup, run_trial_record, run_trials
 
@@ -25,9 +27,15 @@ def compare(n: int, config: TrialConfig, out_dir: str | os.PathLike, executor: E
 
     With ``ablation`` (and tracked vision), the same trials are run again with perfect tracking
     (``vision="truth"``), so the report separates what the vision costs from what the controller does.
+    The report is built in a temporary folder swapped in for ``out_dir`` as a whole at the end
+    (:func:`handposture.atomic.atomic_folder`): an interrupted run leaves the previous report or none.
     """
-    out = Path(out_dir)
-    out.mkdir(parents=True, exist_ok=True)  # before the work: a bad --out fails at once
+    with atomic_folder(out_dir, marker="report.json") as tmp:  # before the work: a bad out_dir fails now
+        return _compare_into(tmp, n, config, executor, progress, pages, ablation)
+
+
+def _compare_into(out: Path, n: int, config: TrialConfig, executor: Executor | None,
+                  progress: Callable[[int, int], None] | None, pages: bool, ablation: bool) -> dict:
     start = time.perf_counter()
     results = run_trials(range(n), config, executor=executor, progress=progress)
     elapsed = time.perf_counter() - start
