@@ -18,7 +18,8 @@ from robots.errors import RobotsError
 from .errors import ServoError
 
 #: Subcommand modules, in the order ``--help`` lists them.
-SUBCOMMANDS: tuple[str, ...] = ("demo", "render", "bench", "servo", "trials", "compare", "view", "track")
+SUBCOMMANDS: tuple[str, ...] = ("demo", "render", "bench", "servo", "trials", "compare", "view", "track",
+                               "live")
 
 
 def build_parser() -> argparse.ArgumentParser:

@@ -1,0 +1,197 @@
+"""A causal desired-grasp estimator: the live counterpart of :func:`servo.desired.desired_from_track`.
+
+It gives the same outputs as the offline smoother — the desired TCP pose, the gripper aperture and
+their rates — but from the frames seen so far only, updated frame by frame. Per tracked frame ``k``
+at time ``t_k``:
+
+1. **Hand-frame grasp geometry** (:func:`servo.desired.hand_grasp`): the thumb-index midpoint
+   ``g_k`` and gap vector ``d_k`` in the hand frame, where they change only as the fingers move.
+   They are smoothed by a causal exponential filter, the counterpart of the offline Gaussian
+   (time constant ``tau = hand_smoothing_s`` of the setup, a frame with an inferred tip weighing
+   :data:`servo.desired.OCCLUDED_WEIGHT`):
+   ``x_k = x_{k-1} + w_k (1 - e^{-(t_k - t_{k-1}) / tau}) (z_k - x_{k-1})``.
+2. **Closing axis held** while the tips are closer than ``axis_min_gap_m`` (the direction of the last
+   wider frame, with the frame's own gap length), as :func:`servo.desired.hold_closing_axis` does.
+3. **Grasp pose in the robot world** by the setup's mapping
+   (:func:`servo.desired.grasp_sample_from_hand`): ``z_k = (p_k, R_k, a_k)``.
+4. **Alpha-beta filter** on position, rotation and aperture, with rate states ``(v, ω, ȧ)``:
+   prediction ``p̂ = p + v Δt``, ``R̂ = exp([ω Δt]) R``, ``â = a + ȧ Δt``; innovation
+   ``r_p = z_p - p̂``, ``r_R = log(z_R R̂^T)``, ``r_a = z_a - â``, each clipped to what the setup's
+   speed limits allow in ``Δt`` (a jump is then followed at the limit, an outlier barely moves the
+   estimate, as the offline bridging does); update ``p = p̂ + α r_p``, ``v = v + (β / Δt) r_p`` (the
+   same for ``R`` with ``exp([α r_R]) R̂`` and for ``a``), rates clipped to the speed limits.
+   ``α = 0.5`` and ``β = 2 (2 - α) - 4 sqrt(1 - α)`` (Kalata's relation for a critically tuned
+   alpha-beta tracker).
+
+A frame without a usable posture holds the last estimate with zero rate: the arm waits where it is.
+Between frames the loop extrapolates the estimate with its rates (:meth:`DesiredState.at`).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+import pinocchio as pin
+
+from handposture.camera import PinholeCamera
+from handposture.model import HandModel
+from handposture.track import TrackFrame
+
+from ..desired import GraspSample, HandGrasp, grasp_sample_from_hand, hand_grasp
+from ..setup import ServoSetup
+
+#: Alpha of the alpha-beta filter (share of the innovation taken by the value).
+ALPHA = 0.5
+
+#: Beta (share of the innovation taken by the rate), Kalata's relation for :data:`ALPHA`.
+BETA = 2 * (2 - ALPHA) - 4 * math.sqrt(1 - ALPHA)
+
+#: Aperture rate limit, metres per second (the gripper itself is slower).
+MAX_APERTURE_RATE_M_S = 0.5
+
+
+def _clip_norm(x: np.ndarray, limit: float) -> np.ndarray:
+    n = float(np.linalg.norm(x))
+    return x if n <= limit or n == 0.0 else x * (limit / n)
+
+
+@dataclass(frozen=True)
+class DesiredState:
+    """The desired gripper state at ``time_s`` and its rates (robot world frame).
+
+    Attributes
+    ----------
+    time_s:
+        The clock time the state is of (the capture time of its frame).
+    frame:
+        The frame index it was updated on.
+    transform_tcp_to_world:
+        Desired TCP pose (4, 4).
+    aperture_m:
+        Desired gripper aperture.
+    velocity_m_s, angular_velocity_rad_s, aperture_rate_m_s:
+        ``ṗ`` (3,), ``ω`` (3,) (world axes, ``Ṙ = [ω]× R``) and ``ȧ``.
+    source:
+        ``"tracked"`` (updated on this frame) or ``"held"`` (the frame had no usable posture).
+    """
+
+    time_s: float
+    frame: int
+    transform_tcp_to_world: np.ndarray
+    aperture_m: float
+    velocity_m_s: np.ndarray
+    angular_velocity_rad_s: np.ndarray
+    aperture_rate_m_s: float
+    source: str
+
+    def at(self, t_s: float, horizon_s: float) -> tuple[np.ndarray, float, np.ndarray, np.ndarray, float]:
+        """Extrapolated ``(T (4, 4), aperture, v, ω, ȧ)`` at ``t_s``.
+
+        ``τ = clip(t_s - time_s, 0, horizon_s)``; ``p + v τ``, ``exp([ω τ]) R``, ``a + ȧ τ``. Past the
+        horizon the state is held with zero rates (a source that stopped does not carry the arm away).
+        """
+        tau = min(max(t_s - self.time_s, 0.0), horizon_s)
+        T = self.transform_tcp_to_world.copy()
+        T[:3, 3] += self.velocity_m_s * tau
+        T[:3, :3] = pin.exp3(self.angular_velocity_rad_s * tau) @ T[:3, :3]
+        aperture = self.aperture_m + self.aperture_rate_m_s * tau
+        if t_s - self.time_s >= horizon_s:
+            return T, aperture, np.zeros(3), np.zeros(3), 0.0
+        return T, aperture, self.velocity_m_s, self.angular_velocity_rad_s, self.aperture_rate_m_s
+
+
+class CausalDesiredGrasp:
+    """The causal estimator of the module docstring.
+
+    Parameters
+    ----------
+    model, setup:
+        Hand model and master-slave setup (mapping, speed limits, smoothing, axis hold).
+    aperture_range_m:
+        The gripper's ``(min, max)`` aperture.
+    hand_camera:
+        The glove camera; its ``camera_pose`` (if any) places it, else the setup's default pose.
+    """
+
+    def __init__(self, model: HandModel, setup: ServoSetup, aperture_range_m: tuple[float, float],
+                 hand_camera: PinholeCamera | None = None):
+        self.model = model
+        self.setup = setup
+        self.aperture_range_m = (float(aperture_range_m[0]), float(aperture_range_m[1]))
+        self.mapping = setup.transform_handcam_to_robot(hand_camera)
+        self.state: DesiredState | None = None
+        self._point: np.ndarray | None = None
+        self._gap: np.ndarray | None = None
+        self._wide_direction: np.ndarray | None = None
+        self._t_hand: float | None = None
+        self.tracked = 0
+        self.held = 0
+
+    def _smooth_hand(self, g: HandGrasp, t_s: float) -> HandGrasp:
+        """Steps 1 and 2: exponential smoothing in the hand frame, closing axis held."""
+        tau = self.setup.hand_smoothing_s
+        if self._point is None or tau <= 0:
+            self._point, self._gap = g.point_hand_m.copy(), g.gap_hand_m.copy()
+        else:
+            gain = g.weight * (1.0 - math.exp(-max(t_s - self._t_hand, 0.0) / tau))
+            self._point = self._point + gain * (g.point_hand_m - self._point)
+            self._gap = self._gap + gain * (g.gap_hand_m - self._gap)
+        self._t_hand = t_s
+        gap = self._gap
+        length = float(np.linalg.norm(gap))
+        if length >= self.setup.axis_min_gap_m or self.setup.axis_min_gap_m <= 0:
+            self._wide_direction = gap / max(length, 1e-12)
+        elif self._wide_direction is not None:
+            gap = self._wide_direction * length
+        return HandGrasp(g.rotation, g.translation_m, self._point.copy(), gap, g.weight)
+
+    def sample(self, frame: TrackFrame, t_s: float) -> GraspSample | None:
+        """Steps 1-3 for one frame: its desired gripper state before the alpha-beta filter, or None."""
+        g = hand_grasp(frame)
+        if g is None:
+            return None
+        return grasp_sample_from_hand(self._smooth_hand(g, t_s), self.model, self.setup, self.mapping,
+                                      self.aperture_range_m)
+
+    def update(self, frame: TrackFrame, t_s: float) -> DesiredState | None:
+        """Take one tracked frame of capture time ``t_s``; returns the new state (None before the first
+        usable frame)."""
+        z = self.sample(frame, t_s)
+        if z is None:
+            if self.state is not None:
+                self.held += 1
+                T, a, _, _, _ = self.state.at(t_s, 0.0)
+                self.state = DesiredState(t_s, frame.frame, T, a, np.zeros(3), np.zeros(3), 0.0, "held")
+            return self.state
+        self.tracked += 1
+        if self.state is None:
+            T = np.eye(4)
+            T[:3, :3], T[:3, 3] = z.rotation, z.position_m
+            self.state = DesiredState(t_s, frame.frame, T, z.aperture_m, np.zeros(3), np.zeros(3), 0.0,
+                                      "tracked")
+            return self.state
+        self.state = self._filter(self.state, z, t_s, frame.frame)
+        return self.state
+
+    def _filter(self, s: DesiredState, z: GraspSample, t_s: float, index: int) -> DesiredState:
+        """Step 4: one alpha-beta update of ``s`` on the sample ``z`` at ``t_s``."""
+        dt = max(t_s - s.time_s, 1e-3)
+        vmax, wmax = self.setup.max_speed_m_s, self.setup.max_angular_speed_rad_s
+        R, p = s.transform_tcp_to_world[:3, :3], s.transform_tcp_to_world[:3, 3]
+        p_hat = p + s.velocity_m_s * dt
+        R_hat = pin.exp3(s.angular_velocity_rad_s * dt) @ R
+        a_hat = s.aperture_m + s.aperture_rate_m_s * dt
+        r_p = _clip_norm(z.position_m - p_hat, vmax * dt)
+        r_R = _clip_norm(pin.log3(z.rotation @ R_hat.T), wmax * dt)
+        r_a = float(np.clip(z.aperture_m - a_hat, -MAX_APERTURE_RATE_M_S * dt, MAX_APERTURE_RATE_M_S * dt))
+        T = np.eye(4)
+        T[:3, 3] = p_hat + ALPHA * r_p
+        T[:3, :3] = pin.exp3(ALPHA * r_R) @ R_hat
+        v = _clip_norm(s.velocity_m_s + (BETA / dt) * r_p, vmax)
+        w = _clip_norm(s.angular_velocity_rad_s + (BETA / dt) * r_R, wmax)
+        a_rate = float(np.clip(s.aperture_rate_m_s + (BETA / dt) * r_a, -MAX_APERTURE_RATE_M_S,
+                               MAX_APERTURE_RATE_M_S))
+        aperture = float(np.clip(a_hat + ALPHA * r_a, *self.aperture_range_m))
+        return DesiredState(t_s, index, T, aperture, v, w, a_rate, "tracked")
