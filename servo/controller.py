@@ -38,7 +38,7 @@ import qpsolvers
 from .controller_state import ControlOutput, ControlState, SolveStatus
 from .errors import ControllerConfigError, FeatureVisibilityError
 from .features import GripperPointFeatures
-from .limits import ConfigurationLimit, FieldOfViewLimit, Limit, VelocityLimit
+from .limits import ConfigurationLimit, FieldOfViewLimit, Limit, TableLimit, VelocityLimit
 from .qp_backends import INF, make_backend, to_problem
 from .tasks import DampingTask, FeatureTask, PostureTask
 
@@ -125,8 +125,9 @@ class QPController:
     def default(cls, features: GripperPointFeatures, dt_s: float, gain: float = 10.0,
                 posture_weight: float = 0.1, posture_gain: float = 1.0, damping: float = 1e-4,
                 fov_margin_px: float = 20.0, solver: str = "osqp", solver_options: dict | None = None,
-                q_ref: np.ndarray | None = None) -> QPController:
-        """The controller of the issue: feature + posture + damping tasks; velocity, position, FoV limits."""
+                q_ref: np.ndarray | None = None, table: TableLimit | None = None) -> QPController:
+        """The controller of the issue: feature + posture + damping tasks; velocity, position, FoV limits
+        (and the ``table`` limit, when given)."""
         arm = features.arm
         tasks = [FeatureTask(gain=gain),
                  PostureTask(arm.q_rest if q_ref is None else q_ref, gain=posture_gain,
@@ -135,6 +136,8 @@ class QPController:
         limits = [VelocityLimit(arm.limits.velocity_rad_s),
                   ConfigurationLimit(arm.limits.lower_rad, arm.limits.upper_rad),
                   FieldOfViewLimit(features.camera, features.n_points, margin_px=fov_margin_px)]
+        if table is not None:
+            limits.append(table)
         return cls(features, tasks, limits, dt_s, solver=solver, solver_options=solver_options)
 
     # ------------------------------------------------------------------ building

@@ -159,6 +159,9 @@ class GripperPointFeatures:
         self._neg_z = -np.ones(n)
         #: TCP pose (4, 4) at the last update (a new array at each update).
         self.transform_tcp_to_world = np.eye(4)
+        #: TCP frame Jacobian (6, nq) in TCP axes (Pinocchio ``LOCAL``: linear then angular) at the
+        #: last update (a new array at each update).
+        self.tcp_jacobian_local = np.zeros((6, nq))
         self._tcp = self._data.oMf[self._frame]              # live reference, refreshed by Pinocchio
 
     @property
@@ -222,6 +225,7 @@ class GripperPointFeatures:
         J_l = pin.getFrameJacobian(model, data, self._frame, pin.LOCAL)      # also sets data.oMf
         T = self._tcp.homogeneous                            # a fresh (4, 4) array
         self.transform_tcp_to_world = T
+        self.tcp_jacobian_local = J_l
         M = np.dot(self._KT_cw, T)                           # (3, 4) = diag(1, 1, -1) K [R_ct | t_ct]
         uvw = np.dot(M, self._points_tcp_h)                  # (3, n): (U, V, -Z) per point
         neg_z = uvw[2]

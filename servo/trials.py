@@ -51,6 +51,7 @@ from .desired import DesiredTrajectory, desired_from_track
 from .errors import ServoError, UsageError
 from .features import GripperPointFeatures, feature_trajectory_from_poses
 from .ibvs import IBVSController
+from .limits import TableLimit
 from .setup import ServoSetup, load_setup
 from .simulation import SimulationConfig, SimulationLog, simulate
 
@@ -112,6 +113,7 @@ class TrialConfig:
     table_clearance_m: float = 0.003
     fingertip_beyond_tcp_m: float = 0.01
     open_margin_m: float = 0.03
+    table_limit: bool = True
     setup_path: str | None = None
     render_options: RenderOptions = field(default_factory=RenderOptions)
     glove_camera: PinholeCamera = field(default_factory=default_glove_camera)
@@ -158,6 +160,8 @@ class TrialResult:
     position_error_mm_rms: float = math.nan
     joint_limit_violations: int = 0
     fov_violations: int = 0
+    table_penetration_steps: int = 0
+    table_penetration_mm: float = 0.0
     step_time_us_median: float = math.nan
     track_ok_rate: float = math.nan
     render_s: float = 0.0
@@ -291,12 +295,28 @@ def judge_grasp(log: SimulationLog, obj: Box, table: Box, G: np.ndarray, t_close
     return measures
 
 
+def table_guard(arm: Arm, scene: Scene, config: TrialConfig) -> TableLimit:
+    """The table limit of a trial: the TCP, the fingertips' centre and both fingertips at the widest
+    aperture kept ``table_clearance_m`` + 1 mm above the table top."""
+    b, half = config.fingertip_beyond_tcp_m, arm.gripper.aperture_max_m / 2
+    top = float(scene.table.center_m[2] + scene.table.size_m[2] / 2)
+    points = [[0.0, 0.0, 0.0], [0.0, 0.0, b], [0.0, half, b], [0.0, -half, b]]
+    return TableLimit(points, top, margin_m=config.table_clearance_m + 0.001)
+
+
+def table_penetration(log: SimulationLog, guard: TableLimit) -> tuple[int, float]:
+    """Control steps with a guard point below the table top, and the worst depth (mm)."""
+    depths = [guard.penetration_m(T) for T in log.transform_tcp_to_world]
+    return int(np.count_nonzero(np.asarray(depths) > 0.0)), 1000.0 * float(max(depths, default=0.0))
+
+
 def _controller(arm: Arm, scene: Scene, feature_set: str, config: TrialConfig):
     features = GripperPointFeatures(arm, scene.camera, feature_set, depth_scale=1.0 + config.depth_error)
     dt = 1.0 / config.control_rate_hz
     if config.controller == "ibvs":
         return IBVSController(features, dt, gain=config.gain)
-    return QPController.default(features, dt, gain=config.gain, solver=config.solver)
+    table = table_guard(arm, scene, config) if config.table_limit else None
+    return QPController.default(features, dt, gain=config.gain, solver=config.solver, table=table)
 
 
 def _failed(seed: int, feature_sets: Iterable[str], reason: str, **extra) -> list[TrialResult]:
@@ -344,6 +364,8 @@ def run_trial_record(seed: int, config: TrialConfig) -> list[TrialRecord]:
                                        demo, tuple(track), desired, None, scene))
             continue
         measures = judge_grasp(log, obj, scene.table, G, demo.closing_time_s, config)
+        steps, depth_mm = table_penetration(log, table_guard(arm, scene, config))
+        measures.update(table_penetration_steps=steps, table_penetration_mm=depth_mm)
         reason = measures.pop("reason")
         result = TrialResult(success=reason is None, failed=False, reason=reason, **measures, **common,
                              **log_figures(log, demo.closing_time_s), servo_s=time.perf_counter() - start)
