@@ -24,6 +24,7 @@ SECTIONS: dict[str, str] = {
     "servo": "servo.bench_servo",
     "render": "servo.bench_render",
     "trials": "servo.bench_trials",
+    "live": "servo.bench_live",
 }
 
 
