@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import math
 from pathlib import Path
 
 from handposture.atomic import atomic_folder, atomic_open
@@ -12,7 +13,9 @@ from handposture.track import load_track
 from robots.arm import load_arm
 from robots.scene import default_scene
 
+from .clutch import clutched
 from .desired import MAX_MEDIAN_FRAME_INTERVAL_S, MAX_TRACK_DURATION_S, desired_from_track
+from .errors import UsageError
 from .report import json_safe, plot_errors_over_time, plot_image_trajectories
 from .setup import load_setup
 from .trials import TrialConfig, TrialRecord, TrialResult, log_figures, servo_desired
@@ -34,6 +37,13 @@ def register(sub) -> None:
     p.add_argument("--allow-long-track", action="store_true",
                    help=f"accept a track longer than {MAX_TRACK_DURATION_S:g} s or slower than one frame "
                         f"per {MAX_MEDIAN_FRAME_INTERVAL_S:g} s (memory grows with the duration)")
+    p.add_argument("--mapping", default="relative", choices=("relative", "absolute"),
+                   help="relative (default): the track's first tracked hand pose is tied to the anchor and "
+                        "only the hand's motion drives the gripper (a clutch); absolute: the setup's mapping "
+                        "of the operator's world to the robot's, as the trials use it")
+    p.add_argument("--anchor", default=None, metavar="X,Y,Z",
+                   help="relative mapping: where the first hand pose puts the TCP, metres in the robot's "
+                        "world (default: the TCP at the arm's rest configuration, in its orientation)")
     p.add_argument("--out", default="servo-out", metavar="DIR", help="output folder (default servo-out)")
     p.set_defaults(func=run)
 
@@ -49,6 +59,8 @@ def run(args) -> int:
     aperture_range = (arm.gripper.aperture_min_m, arm.gripper.aperture_max_m)
     desired = desired_from_track(frames, model, setup, aperture_range, hand_camera,
                                  check_timing=not args.allow_long_track)
+    if args.mapping == "relative":
+        desired = clutched(desired, _anchor(arm, args.anchor))
     config = TrialConfig(robot=args.robot, feature_sets=(point_set,), solver=args.solver,
                          controller=args.controller)
     out = Path(args.out)
@@ -57,6 +69,21 @@ def run(args) -> int:
                                                      config)
     _print_done(out, log, frames, figures, bridged, summary, point_set, config)
     return 0
+
+
+def _anchor(arm, text: str | None):
+    """The clutch anchor: the rest TCP pose, moved to ``X,Y,Z`` when given."""
+    T = arm.tcp_pose(arm.q_rest).copy()
+    if text is None:
+        return T
+    try:
+        xyz = [float(v) for v in text.split(",")]
+    except ValueError:
+        xyz = []
+    if len(xyz) != 3 or not all(map(math.isfinite, xyz)):
+        raise UsageError(f"--anchor {text!r}: expected three finite numbers X,Y,Z in metres")
+    T[:3, 3] = xyz
+    return T
 
 
 def _servo_into(out: Path, args, frames, desired, arm, scene, point_set: str, config: TrialConfig):
