@@ -218,15 +218,22 @@ class FingerSolver:
         if pred is not None:
             q0 = np.concatenate([q0, np.clip(pred[:, :1], self.lower[:, :1], self.upper[:, :1])], axis=1)
         q, margin, lam = self.evaluate(origin, dirs, q0)
-        score = margin - self.rest_weight * ((q0 - self.rest_q0) / self.span[:, :1]) ** 2
-        if pred is not None:
-            dq = (q - pred[:, None, :]) / self.span[:, None, :]
-            score = score - self.prediction_weight * np.sum(dq * dq, axis=-1)
+        score = self.rule_score(q0, q, margin, pred)
         best = np.argmax(score, axis=1)
         fast = self._tail_plain(origin, dirs, q0, score, best, seen, pred)
         if fast is not None:
             return fast
         return self._tail_arrays(origin, dirs, q0, score, best, seen, pred)
+
+    def rule_score(self, q0: np.ndarray, q: np.ndarray, margin: np.ndarray,
+                   predicted_rad: np.ndarray | None) -> np.ndarray:
+        """The score of the module docstring (4, K) of candidates ``q`` (4, K, 3) at abductions
+        ``q0`` (4, K) with their margins (4, K): margin, rest and prediction terms."""
+        score = margin - self.rest_weight * ((q0 - self.rest_q0) / self.span[:, :1]) ** 2
+        if predicted_rad is not None:
+            dq = (q - np.asarray(predicted_rad, float)[:, None, :]) / self.span[:, None, :]
+            score = score - self.prediction_weight * np.sum(dq * dq, axis=-1)
+        return score
 
     def fit_scored(self, rotation: np.ndarray, translation_m: np.ndarray, rays_camera: np.ndarray,
                    seen: np.ndarray, score: np.ndarray, predicted_rad: np.ndarray | None = None) -> FingerFit:

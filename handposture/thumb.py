@@ -175,3 +175,28 @@ class ThumbSolver:
             return ThumbFit(res.q_rad[k], True, 0.0, float(lams[k]))
         k = int(np.argmin(res.distance_m))
         return ThumbFit(res.q_rad[k], False, float(res.distance_m[k]), float(lams[k]))
+
+    def fit_scored(self, rotation: np.ndarray, translation_m: np.ndarray, ray_camera: np.ndarray,
+                   score, predicted_rad: np.ndarray | None = None) -> ThumbFit:
+        """The reachable point of the line of sight (sampled over ``±search_m`` around where the
+        predicted plane meets it) whose angles maximise ``score(q (S, 3)) (S,)`` minus the distance to
+        the prediction, ``sum_k ((q_k - pred_k) / range_k)^2``; :meth:`fit` when none is reachable."""
+        R = np.asarray(rotation, float)
+        t = np.asarray(translation_m, float)
+        pred = self.finger.rest_rad if predicted_rad is None else np.asarray(predicted_rad, float)
+        o = -(R.T @ t)
+        d = R.T @ np.asarray(ray_camera, float)
+        O, n = self.plane(pred)
+        nd = float(n @ d)
+        lam = float(n @ (O - o)) / nd if abs(nd) > 1e-9 else float(d @ (-o))
+        if not (np.isfinite(lam) and lam > 0):
+            lam = float(d @ (-o))
+        lams = lam + np.linspace(-self.search_m, self.search_m, self.samples)
+        lams = lams[lams > 0]
+        res = thumb_ik(self.finger, o[None, :] + lams[:, None] * d[None, :], pred)
+        if not np.any(res.reachable):
+            return self.fit(R, t, ray_camera, predicted_rad)
+        span = self.finger.upper_rad - self.finger.lower_rad
+        total = np.asarray(score(res.q_rad), float) - np.sum(((res.q_rad - pred) / span) ** 2, axis=1)
+        k = int(np.argmax(np.where(res.reachable, total, -np.inf)))
+        return ThumbFit(res.q_rad[k], True, 0.0, float(lams[k]))

@@ -16,12 +16,14 @@ import itertools
 import math
 from typing import NamedTuple
 
+import cv2
 import numpy as np
 
 from .camera import PinholeCamera
 from .color_model import ColorAdapter, cue_colors
 from .cues import CuePrediction, CueSet, CueTracker
 from .errors import TrackingError
+from .finger_direction import attachment_direction, direction_log_likelihood
 from .finger_filter import FamilyFilter
 from .fingers import FingerFit, FingerSolver
 from .kinematics import finger_points_hand
@@ -177,7 +179,7 @@ class HandTracker:
     """
 
     def __init__(self, model: HandModel, camera: PinholeCamera, smoothing: bool = True,
-                 finger_filter: bool = False):
+                 finger_filter: bool = False, finger_directions: bool = True):
         self.model = model
         self.camera = camera
         self.colors = ColorAdapter(cue_colors(model))
@@ -194,6 +196,7 @@ class HandTracker:
         #: Sphere radius of each cue, markers then tips (m).
         self._cue_radius_m = np.concatenate([np.full(3, model.marker_radius_m),
                                              np.full(5, model.tip_radius_m)])
+        self.directions = bool(finger_directions)
         self.family = (FamilyFilter(self.fingers.q0_grid, self.fingers.rest_q0[:, 0])
                        if finger_filter else None)
         self.reset()
@@ -406,19 +409,85 @@ class HandTracker:
 
     # -------------------------------------------------------------- fingers
     def _fit_fingers(self, R: np.ndarray, t: np.ndarray, rays: np.ndarray, seen: np.ndarray,
-                     q_pred: np.ndarray | None) -> FingerFit:
-        """index..little: by the filter over their families (:mod:`handposture.finger_filter`), or
-        without it by the paper's rule with the prediction term (:meth:`FingerSolver.fit`). After an
-        acquisition or a switch of hypothesis (``q_pred`` None) the filter starts afresh."""
-        if self.family is None:
+                     q_pred: np.ndarray | None, directions: np.ndarray | None = None) -> FingerFit:
+        """index..little. By the paper's rule with the prediction term (:meth:`FingerSolver.fit`),
+        plus, for the fingers whose attachment direction was seen (``directions`` (4,), NaN where
+        not), the agreement of each candidate's image direction from tip to distal joint with it
+        (:mod:`handposture.finger_direction`); or by the filter over the families in time
+        (:mod:`handposture.finger_filter`), restarted after an acquisition or a switch."""
+        observed = directions is not None and bool(np.any(np.isfinite(directions) & seen))
+        if self.family is None and not observed:
             return self.fingers.fit(R, t, rays, seen, q_pred)
-        if q_pred is None:
-            self.family.reset()
+        grid = self.fingers.q0_grid
         origin = -(R.T @ t)
         dirs = np.where(seen[:, None], rays, np.array([0.0, 0.0, 1.0])) @ R
-        cand, margin, _ = self.fingers.evaluate(origin, dirs, self.fingers.q0_grid)
-        log_post = self.family.update(cand, margin, seen)
-        return self.fingers.fit_scored(R, t, rays, seen, log_post, q_pred)
+        cand, margin, _ = self.fingers.evaluate(origin, dirs, grid)
+        if self.family is not None:
+            if q_pred is None:
+                self.family.reset()
+            score = self.family.update(cand, margin, seen)
+        else:
+            score = self.fingers.rule_score(grid, cand, margin, q_pred)
+        if observed:
+            score = score + self._direction_scores(R, t, cand, directions, seen)
+        return self.fingers.fit_scored(R, t, rays, seen, score, q_pred)
+
+    def _direction_scores(self, R: np.ndarray, t: np.ndarray, cand: np.ndarray,
+                          directions: np.ndarray, seen: np.ndarray) -> np.ndarray:
+        """``log L`` (4, K) of each candidate's tip-to-J2 image direction against the observed ones."""
+        out = np.zeros(cand.shape[:2])
+        for i in np.nonzero(np.isfinite(directions) & seen)[0]:
+            pts = finger_points_hand(self.model.fingers[1 + i], np.nan_to_num(cand[i]))[:, 2:] @ R.T + t
+            if np.any(pts[..., 2] <= 0.01):
+                continue
+            uv = self.camera.project(pts.reshape(-1, 3)).reshape(-1, 2, 2)  # (K, [J2, M], 2)
+            d = uv[:, 0] - uv[:, 1]
+            out[i] = direction_log_likelihood(np.arctan2(d[:, 1], d[:, 0]), float(directions[i]))
+        return out
+
+    def _fit_thumb(self, image_bgr, cues: CueSet, cue_pred, R, t, ray, q_pred):
+        """The thumb (:class:`ThumbSolver`): along its line of sight by the attachment direction when
+        it is seen (as the fingers, :meth:`_fit_fingers`), else where the predicted plane meets it."""
+        direction = self._attachment_directions(image_bgr, cues, cue_pred, fingers=(0,))[0] \
+            if self.directions else math.nan
+        if not math.isfinite(direction):
+            return self.thumb.fit(R, t, ray, q_pred)
+        finger = self.model.fingers[0]
+
+        def score(q: np.ndarray) -> np.ndarray:
+            pts = finger_points_hand(finger, q)[:, 2:] @ R.T + t
+            uv = self.camera.project(pts.reshape(-1, 3)).reshape(-1, 2, 2)
+            d = uv[:, 0] - uv[:, 1]
+            return direction_log_likelihood(np.arctan2(d[:, 1], d[:, 0]), direction)
+
+        return self.thumb.fit_scored(R, t, ray, score, q_pred)
+
+    def _attachment_directions(self, image_bgr: np.ndarray, cues: CueSet,
+                               cue_pred: CuePrediction | None, fingers=(1, 2, 3, 4)) -> np.ndarray:
+        """Observed attachment directions of ``fingers`` (NaN where not measurable)."""
+        out = np.full(len(fingers), np.nan)
+        c = self.cues.detector.colors
+        dark = c.glove_value + 0.35 * c.dot_contrast
+        ratio = self.model.phalanx_radius_m / self.model.tip_radius_m
+        for i, f in enumerate(fingers):
+            k = 3 + f  # cue index of finger f
+            if not cues.seen[k]:
+                continue
+            r = float(cues.radius_px[k])
+            if cue_pred is not None and math.isfinite(float(cue_pred.radius_px[k])):
+                r = max(r, float(cue_pred.radius_px[k]))
+            uv = cues.uv_px[k]
+            half = int(math.ceil(2.0 * r)) + 3
+            u0, v0 = int(uv[0]) - half, int(uv[1]) - half
+            h, w = image_bgr.shape[:2]
+            if u0 < 0 or v0 < 0 or u0 + 2 * half + 1 > w or v0 + 2 * half + 1 > h:
+                continue
+            patch = image_bgr[v0:v0 + 2 * half + 1, u0:u0 + 2 * half + 1]
+            value = cv2.max(cv2.max(patch[..., 0], patch[..., 1]), patch[..., 2])
+            got = attachment_direction(value, uv - [u0, v0], r, ratio * r, dark)
+            if got is not None:
+                out[i] = got
+        return out
 
     # -------------------------------------------------------------- main
     def lost(self, frame: int, time_s: float, reason: str, cues: CueSet | None = None) -> TrackFrame:
@@ -454,14 +523,16 @@ class HandTracker:
         q = self.rest_rad.copy() if q_pred is None else q_pred.copy()
         seen = cues.tip_seen
         rays = self.camera.lines_of_sight(np.nan_to_num(cues.tip_uv_px))
-        fit = self._fit_fingers(R, t, rays[1:], seen[1:], None if q_pred is None else q_pred[1:])
+        directions = self._attachment_directions(image_bgr, cues, cue_pred) if self.directions else None
+        fit = self._fit_fingers(R, t, rays[1:], seen[1:], None if q_pred is None else q_pred[1:],
+                                directions)
         q[1:] = np.where(seen[1:, None], fit.angles_rad, q[1:])
         unreachable = np.nonzero(seen[1:] & ~fit.reachable)[0]
         for i in unreachable:
             warnings.append(f"{FINGER_NAMES[i + 1]} tip cue out of reach; nearest posture kept")
         self.unreachable_frames = self.unreachable_frames + 1 if unreachable.size else 0
         if seen[0]:
-            th = self.thumb.fit(R, t, rays[0], q[0])
+            th = self._fit_thumb(image_bgr, cues, cue_pred, R, t, rays[0], q[0])
             q[0] = th.q_rad
             if not th.reachable:
                 warnings.append(f"thumb tip cue out of reach by {1000 * th.distance_m:.1f} mm")

@@ -1,0 +1,106 @@
+"""Where a fingertip's finger leaves it in the image: a second cue that fixes the abduction.
+
+One tip cue leaves a finger's posture a one-parameter family (the abduction ``q0``,
+:mod:`handposture.fingers`). The dark glove finger, though, is attached to the coloured tip sphere
+along the direction of its last phalanx, and wherever the finger is seen against something lighter
+than the glove (the background, a lit object) that direction is measurable: on a ring of radius
+``rho`` around the tip centre, the glove-dark samples form one arc whose width matches the phalanx,
+
+.. math::
+
+    \\Delta\\theta \\approx 2 \\arcsin(w / \\rho),
+
+with ``w`` the phalanx radius in pixels. The arc's circular mean is the observed direction
+``theta_obs``. Each candidate of the family predicts it as the image direction from the projected
+tip ``M`` to the projected distal joint ``J2``; candidates are weighed by
+
+.. math::
+
+    \\log L(q_0) = -\\tfrac12 \\big(d_\\theta(\\theta(q_0), \\theta_{obs}) / \\sigma_\\theta\\big)^2,
+
+``d_theta`` the circular difference. A ring that is dark almost all round (the finger seen against
+the palm or another finger), or whose dark part is not one arc of a phalanx's width, gives no
+direction: the family is left to the other terms.
+"""
+
+from __future__ import annotations
+
+import math
+
+import cv2
+import numpy as np
+
+#: Samples on the ring around a tip.
+RING_SAMPLES = 64
+
+#: Ring radii, in tip radii (two rings: a dark arc must be on both).
+RING_RADII = (1.45, 1.9)
+
+#: A ring whose dark part covers more than this fraction gives no direction (seen against the hand).
+MAX_DARK_FRACTION = 0.5
+
+#: Standard deviation of the observed direction, radians.
+SIGMA_RAD = 0.12
+
+
+def _ring_dark(value: np.ndarray, centre: np.ndarray, radius: float,
+               dark_value: float) -> np.ndarray | None:
+    """Dark flags (RING_SAMPLES,) of the ring, or None when it leaves the image."""
+    h, w = value.shape[:2]
+    ang = np.arange(RING_SAMPLES) * (2 * math.pi / RING_SAMPLES)
+    x = centre[0] + radius * np.cos(ang)
+    y = centre[1] + radius * np.sin(ang)
+    if x.min() < 0 or y.min() < 0 or x.max() > w - 1 or y.max() > h - 1:
+        return None
+    samples = cv2.remap(value, x.astype(np.float32)[None], y.astype(np.float32)[None], cv2.INTER_LINEAR)
+    return samples[0] <= dark_value
+
+
+def _single_arc(dark: np.ndarray) -> tuple[float, int] | None:
+    """``(centre angle, length in samples)`` of the only run of dark samples of a circular ring."""
+    if dark.all() or not dark.any():
+        return None
+    start = int(np.argmin(dark))  # a light sample: runs do not wrap across it
+    d = np.roll(dark, -start)
+    edges = np.flatnonzero(np.diff(np.concatenate([[0], d.astype(int), [0]])))
+    runs = list(zip(edges[::2], edges[1::2], strict=True))
+    if len(runs) != 1:
+        return None
+    a, b = runs[0]
+    mid = (start + (a + b - 1) / 2.0) % RING_SAMPLES
+    return mid * 2 * math.pi / RING_SAMPLES, int(b - a)
+
+
+def attachment_direction(value: np.ndarray, centre_uv: np.ndarray, tip_radius_px: float,
+                         phalanx_radius_px: float, dark_value: float) -> float | None:
+    """The image direction (radians, ``atan2(dv, du)``) in which the finger leaves its tip, or None.
+
+    ``value`` is the image's V channel (H, W) (uint8 or float32), ``centre_uv`` the tip's centre,
+    ``dark_value`` the brightness at or below which a pixel is glove.
+    """
+    if not (np.all(np.isfinite(centre_uv)) and tip_radius_px > 1.0 and phalanx_radius_px > 0.5):
+        return None
+    value = value if value.dtype == np.float32 else value.astype(np.float32)
+    angles = []
+    for k in RING_RADII:
+        rho = k * tip_radius_px
+        dark = _ring_dark(value, np.asarray(centre_uv, float), rho, dark_value)
+        if dark is None or dark.mean() > MAX_DARK_FRACTION:
+            return None
+        arc = _single_arc(dark)
+        if arc is None:
+            return None
+        expected = 2.0 * math.asin(min(1.0, phalanx_radius_px / rho)) * RING_SAMPLES / (2 * math.pi)
+        if not 0.4 * expected <= arc[1] <= 2.5 * expected + 2:
+            return None
+        angles.append(arc[0])
+    diff = (angles[1] - angles[0] + math.pi) % (2 * math.pi) - math.pi
+    if abs(diff) > 3 * SIGMA_RAD:
+        return None
+    return (angles[0] + 0.5 * diff) % (2 * math.pi)
+
+
+def direction_log_likelihood(predicted_rad: np.ndarray, observed_rad: float) -> np.ndarray:
+    """``log L`` of candidates whose predicted directions are ``predicted_rad`` (any shape)."""
+    d = (np.asarray(predicted_rad, float) - observed_rad + math.pi) % (2 * math.pi) - math.pi
+    return -0.5 * (d / SIGMA_RAD) ** 2

@@ -1,0 +1,41 @@
+"""The attachment direction of a finger at its tip: a dark phalanx leaving a coloured disk at a known
+angle on a light background is found at that angle; against the dark hand there is no direction."""
+
+import math
+
+import cv2
+import numpy as np
+import pytest
+
+from handposture.finger_direction import attachment_direction, direction_log_likelihood
+
+
+def _tip(angle, background=170, r=10.0, w=6.0):
+    img = np.full((80, 80), background, np.uint8)
+    c = np.array([40.3, 39.6])
+    end = c + 40 * np.array([math.cos(angle), math.sin(angle)])
+    cv2.line(img, tuple(np.round(c * 16).astype(int)), tuple(np.round(end * 16).astype(int)), 25,
+             int(round(2 * w)), cv2.LINE_AA, 4)
+    cv2.circle(img, tuple(np.round(c * 16).astype(int)), int(r * 16), 200, -1, cv2.LINE_AA, 4)
+    return img, c, r, w
+
+
+@pytest.mark.parametrize("angle", [0.3, 1.9, -2.5, 3.1])
+def test_the_phalanx_direction_is_found(angle):
+    img, c, r, w = _tip(angle)
+    got = attachment_direction(img, c, r, w, dark_value=80.0)
+    assert got is not None
+    assert abs((got - angle + math.pi) % (2 * math.pi) - math.pi) < 0.05
+
+
+def test_no_direction_against_the_dark_hand_or_without_a_finger():
+    img, c, r, w = _tip(0.7, background=30)
+    assert attachment_direction(img, c, r, w, dark_value=80.0) is None
+    bare = np.full((80, 80), 170, np.uint8)
+    cv2.circle(bare, (40, 40), 10, 200, -1)
+    assert attachment_direction(bare, np.array([40.0, 40.0]), 10.0, 6.0, dark_value=80.0) is None
+
+
+def test_log_likelihood_wraps_around():
+    assert direction_log_likelihood(np.array([math.pi - 0.01]), -math.pi + 0.01)[0] == pytest.approx(
+        direction_log_likelihood(np.array([0.02]), 0.0)[0])
