@@ -26,7 +26,7 @@ DEFAULT_RESULTS = "handservo-trials.jsonl"
 
 def add_trial_options(p) -> None:
     """Options shared by ``trials`` and ``compare``."""
-    p.add_argument("--features", default="2,3", help="comma-separated gripper point sets (default 2,3)")
+    p.add_argument("--features", default="2,3,4", help="comma-separated gripper point sets (default 2,3,4)")
     p.add_argument("--workers", type=int, default=1, help="local worker processes (default 1)")
     p.add_argument("--scheduler", default=None, metavar="ADDRESS",
                    help="run on a Dask distributed cluster (tcp://host:port) instead of local processes")

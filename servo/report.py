@@ -28,7 +28,7 @@ import numpy as np
 
 from handposture.atomic import atomic_open, atomic_path
 
-from .trials import TrialRecord, TrialResult
+from .trials import TrialConfig, TrialRecord, TrialResult
 
 #: Figures of ``report.json`` per feature set.
 FIGURES = ("success_rate", "feature_error_px_rms", "orientation_error_deg_rms", "orientation_error_deg_max",
@@ -79,6 +79,7 @@ def summarize(results: Sequence[TrialResult]) -> dict:
         wins = sum(r.success for r in rs)
         lo, hi = wilson_interval(wins, len(rs))
         reasons = Counter(_reason_kind(r.reason) for r in rs if not r.success)
+        criteria = Counter(kind for r in rs if not r.success for kind in _reason_kinds(r.reason))
         out[fs] = {
             "success_rate": wins / len(rs) if rs else math.nan,
             "success_rate_ci95": [lo, hi],
@@ -93,6 +94,9 @@ def summarize(results: Sequence[TrialResult]) -> dict:
             "trials": len(rs),
             "failed": len(rs) - len(ran),
             "unsuccessful_by_reason": dict(reasons.most_common()),
+            "unsuccessful_by_criterion": dict(criteria.most_common()),
+            "table_penetration_steps": int(sum(r.table_penetration_steps for r in ran)),
+            "table_penetration_mm_max": float(max((r.table_penetration_mm for r in ran), default=0.0)),
             "lateral_error_mm_median": _median([r.lateral_error_mm for r in ran]),
             "axis_error_deg_median": _median([r.axis_error_deg for r in ran]),
             "track_ok_rate_mean": _mean([r.track_ok_rate for r in rs]),
@@ -108,6 +112,13 @@ def _median(values) -> float:
 def _mean(values) -> float:
     v = np.array([x for x in values if np.isfinite(x)], dtype=float)
     return float(np.mean(v)) if v.size else math.nan
+
+
+def _reason_kinds(reason: str | None) -> list[str]:
+    """Each failed criterion of a reason (its clauses, ``"; "``-separated) with numbers as ``#``."""
+    if not reason:
+        return ["unknown"]
+    return [re.sub(r"-?\d+(\.\d+)?", "#", part.strip()) for part in reason.split(";") if part.strip()]
 
 
 def _reason_kind(reason: str | None) -> str:
@@ -165,8 +176,10 @@ def figures_table(summary: dict) -> list[str]:
     for s in sets:
         reasons = summary[s]["unsuccessful_by_reason"]
         if reasons:
-            lines.append(f"Unsuccessful trials with {s} points, by reason:")
-            lines += [f"- {count} x {reason}" for reason, count in reasons.items()]
+            lines.append(f"Unsuccessful trials with {s} points, by failed criterion (a trial may fail "
+                         "several; each trial's reason with its numbers is in report.json):")
+            by_kind = summary[s]["unsuccessful_by_criterion"]
+            lines += [f"- {count} x {kind}" for kind, count in by_kind.items()]
             lines.append("")
     return lines
 
@@ -259,6 +272,28 @@ def plot_success(summary: dict, path: Path) -> str:
     return _save(fig, path)
 
 
+def plot_error_histograms(results: Sequence[TrialResult], path: Path) -> str:
+    """Histograms of the closing-axis and lateral errors at closing, per feature set, with the
+    success limits."""
+    import matplotlib.pyplot as plt
+
+    fig, axes = plt.subplots(1, 2, figsize=(9, 3.5))
+    sets = list(dict.fromkeys(r.feature_set for r in results))
+    for key, ax, label in (("axis_error_deg", axes[0], "closing axis error at closing (deg)"),
+                           ("lateral_error_mm", axes[1], "TCP aside of the grasp point (mm)")):
+        values = [[getattr(r, key) for r in results
+                   if r.feature_set == fs and math.isfinite(getattr(r, key))] for fs in sets]
+        top = max((max(v) for v in values if v), default=1.0)
+        for fs, v in zip(sets, values, strict=True):
+            ax.hist(v, bins=20, range=(0, top), alpha=0.55, label=f"{fs} points")
+        ax.set_xlabel(label)
+        ax.set_ylabel("trials")
+    axes[0].axvline(TrialConfig.max_axis_deg, color="k", ls="--", lw=1)
+    axes[1].axvline(1000 * TrialConfig.clearance_m, color="k", ls="--", lw=1)
+    axes[0].legend()
+    return _save(fig, path)
+
+
 def plot_step_times(records: dict[str, TrialRecord], path: Path) -> str:
     """Histogram of the controller step times (us) per feature set."""
     import matplotlib.pyplot as plt
@@ -306,6 +341,7 @@ def write_report(out_dir: str | os.PathLike, results: Sequence[TrialResult],
         plots.append(plot_errors_over_time(with_logs, out / "errors_over_time.png"))
         plots.append(plot_step_times(with_logs, out / "step_times.png"))
     plots.append(plot_success(summary, out / "success_rate.png"))
+    plots.append(plot_error_histograms(results, out / "error_histograms.png"))
     ablation_summary = summarize(ablation) if ablation else None
     report = {"meta": meta, "feature_sets": summary, "plots": plots, "pages": pages or {},
               "trials": [r.to_dict() for r in results]}

@@ -117,3 +117,28 @@ def test_reports_with_failed_trials_are_strict_json(tmp_path):
     report = json.loads(text, parse_constant=lambda name: pytest.fail(f"{name} in report.json"))
     assert report["feature_sets"]["3"]["trials"] == 2 and report["feature_sets"]["3"]["failed"] == 1
     assert report["meta"]["note"] is None
+
+
+def test_report_counts_each_failed_criterion_and_keeps_the_numbers(tmp_path):
+    import json
+
+    from servo.report import summarize, write_report
+    from servo.trials import TrialResult
+
+    results = [
+        TrialResult(seed=0, feature_set="3", success=False, failed=False, axis_error_deg=34.3,
+                    lateral_error_mm=3.0, reason="closing axis 34.3 deg off (limit 10)"),
+        TrialResult(seed=1, feature_set="3", success=False, failed=False, axis_error_deg=12.0,
+                    lateral_error_mm=18.0,
+                    reason="TCP 18.0 mm aside of the grasp point; closing axis 12.0 deg off (limit 10)"),
+        TrialResult(seed=2, feature_set="3", success=True, failed=False, axis_error_deg=2.0,
+                    lateral_error_mm=1.0),
+    ]
+    s = summarize(results)["3"]
+    assert s["unsuccessful_by_criterion"] == {"closing axis # deg off (limit #)": 2,
+                                              "TCP # mm aside of the grasp point": 1}
+    report = write_report(tmp_path, results, {}, {})
+    assert (tmp_path / "error_histograms.png").stat().st_size > 1000
+    reasons = [t["reason"] for t in json.loads((tmp_path / "report.json").read_text())["trials"]]
+    assert reasons[0] == "closing axis 34.3 deg off (limit 10)" and "error_histograms.png" in report["plots"]
+    assert "2 x closing axis # deg off (limit #)" in (tmp_path / "report.md").read_text()
