@@ -44,6 +44,18 @@ def register(sub) -> None:
     p.add_argument("--anchor", default=None, metavar="X,Y,Z",
                    help="relative mapping: where the first hand pose puts the TCP, metres in the robot's "
                         "world (default: the TCP at the arm's rest configuration, in its orientation)")
+    defaults = TrialConfig()
+    p.add_argument("--noise-px", type=float, default=defaults.noise_px,
+                   help=f"simulated robot camera: feature noise, pixels (default {defaults.noise_px:g})")
+    p.add_argument("--drops", type=float, default=defaults.drop_probability,
+                   help="simulated robot camera: probability a frame is lost "
+                        f"(default {defaults.drop_probability:g})")
+    p.add_argument("--latency-s", type=float, default=defaults.latency_s,
+                   help="simulated robot camera: measurement latency, seconds "
+                        f"(default {defaults.latency_s:g})")
+    p.add_argument("--depth-error", type=float, default=defaults.depth_error,
+                   help="relative error of the depths in the interaction matrix, e.g. 0.2 for +20 %% "
+                        f"(default {defaults.depth_error:g})")
     p.add_argument("--out", default="servo-out", metavar="DIR", help="output folder (default servo-out)")
     p.set_defaults(func=run)
 
@@ -62,13 +74,27 @@ def run(args) -> int:
     if args.mapping == "relative":
         desired = clutched(desired, _anchor(arm, args.anchor))
     config = TrialConfig(robot=args.robot, feature_sets=(point_set,), solver=args.solver,
-                         controller=args.controller)
+                         controller=args.controller, **_camera_imperfections(args))
     out = Path(args.out)
     with atomic_folder(out, marker="summary.json") as tmp:  # swapped in as a whole: old set or new set
         log, figures, bridged, summary = _servo_into(tmp, args, frames, desired, arm, scene, point_set,
                                                      config)
     _print_done(out, log, frames, figures, bridged, summary, point_set, config)
     return 0
+
+
+def _camera_imperfections(args) -> dict:
+    """The simulated robot camera's imperfections from the options, checked."""
+    checks = (("noise_px", args.noise_px, "--noise-px", 0.0, 50.0),
+              ("drop_probability", args.drops, "--drops", 0.0, 0.95),
+              ("latency_s", args.latency_s, "--latency-s", 0.0, 1.0),
+              ("depth_error", args.depth_error, "--depth-error", -0.9, 10.0))
+    out = {}
+    for key, value, flag, lo, hi in checks:
+        if not (math.isfinite(value) and lo <= value <= hi):
+            raise UsageError(f"{flag} {value!r}: expected a number from {lo:g} to {hi:g}")
+        out[key] = float(value)
+    return out
 
 
 def _anchor(arm, text: str | None):
@@ -115,6 +141,6 @@ def _print_done(out: Path, log, frames, figures: dict, bridged: int, summary: di
           f"{figures['position_error_mm_rms']:.1f} mm RMS, {figures['fov_violations']} field-of-view and "
           f"{figures['joint_limit_violations']} joint-limit violations (simulated robot camera: "
           f"{config.noise_px:g} px noise, {config.drop_probability:.0%} frame drops, "
-          f"{1000 * config.latency_s:g} ms latency)")
+          f"{1000 * config.latency_s:g} ms latency, {config.depth_error:+.0%} depth error)")
     print(f"wrote {out}/log.npz (handservo view {out}/log.npz), summary.json, image_trajectories.png, "
           "errors_over_time.png")

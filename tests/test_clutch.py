@@ -65,3 +65,12 @@ def test_servo_defaults_run_a_recording_the_absolute_mapping_cannot(far_track, t
 def test_bad_anchor_is_refused(far_track, tmp_path, capsys):
     assert main(["servo", str(far_track), "--anchor", "1,2", "--out", str(tmp_path / "x")]) == 2
     assert "--anchor" in capsys.readouterr().err
+
+
+def test_servo_takes_the_camera_imperfections(far_track, tmp_path, capsys):
+    out = tmp_path / "noisy"
+    assert main(["servo", str(far_track), "--noise-px", "1.0", "--drops", "0.1", "--latency-s", "0.04",
+                 "--depth-error", "0.2", "--out", str(out)]) == 0
+    assert "1 px noise, 10% frame drops, 40 ms latency" in capsys.readouterr().out
+    assert main(["servo", str(far_track), "--drops", "1.5", "--out", str(tmp_path / "bad")]) == 2
+    assert "--drops" in capsys.readouterr().err
