@@ -6,6 +6,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from . import so3
 from .errors import KinematicsError
 from .kinematics import full_angles, hand_points_camera
 from .model import FINGER_NAMES, HandModel
@@ -80,15 +81,14 @@ class HandPosture:
 
     def as_vector(self, model: HandModel) -> np.ndarray:
         """The 26-vector: rotation vector (3), translation (3), then q0..q3 per finger (20), radians."""
-        import cv2
-
-        rvec, _ = cv2.Rodrigues(np.asarray(self.wrist.rotation))
-        return np.concatenate([rvec.ravel(), self.wrist.translation_m,
+        return np.concatenate([so3.log(self.wrist.rotation), self.wrist.translation_m,
                                full_angles(model, self.angles_rad).ravel()])
 
 
 def rotation_angle_deg(Ra: np.ndarray, Rb: np.ndarray) -> np.ndarray:
-    """Geodesic angle between rotations (..., 3, 3), in degrees: ``acos((tr(Ra^T Rb) - 1) / 2)``."""
-    rel = np.einsum("...ji,...jk->...ik", np.asarray(Ra), np.asarray(Rb))
-    cos = (np.trace(rel, axis1=-2, axis2=-1) - 1.0) / 2.0
-    return np.degrees(np.arccos(np.clip(cos, -1.0, 1.0)))
+    """Geodesic angle between rotations (..., 3, 3), in degrees: ``|log(Ra^T Rb)|``.
+
+    :func:`handposture.so3.angle` in degrees, the one the project uses: ``acos((tr(Ra^T Rb) - 1) / 2)``
+    in exact arithmetic, but computed with ``atan2`` so it keeps its precision near 0 and 180 degrees.
+    """
+    return np.degrees(so3.angle(Ra, Rb))

@@ -27,6 +27,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from . import so3
 from .camera import PinholeCamera
 from .errors import HandPostureError
 from .kinematics import finger_points_hand, hand_points_camera, hand_points_hand
@@ -102,22 +103,12 @@ class Sequence:
 
 # ---------------------------------------------------------------------- maths helpers
 def rotation_from_vector(rotvec: np.ndarray) -> np.ndarray:
-    """Rodrigues' formula, vectorised: rotation vectors (..., 3) to matrices (..., 3, 3).
+    """Rotation vectors (..., 3) to matrices (..., 3, 3): :func:`handposture.so3.exp` (Rodrigues).
 
     ``R = I + sin(a) K + (1 - cos(a)) K^2`` with ``a = |w|`` and ``K`` the cross-product matrix of
-    ``w / a``.
+    ``w / a``. Kept as the name the sequences and the tests use.
     """
-    w = np.asarray(rotvec, dtype=float)
-    angle = np.linalg.norm(w, axis=-1)
-    safe = np.where(angle > 1e-12, angle, 1.0)
-    k = w / safe[..., None]
-    K = np.zeros(w.shape[:-1] + (3, 3))
-    K[..., 0, 1], K[..., 0, 2] = -k[..., 2], k[..., 1]
-    K[..., 1, 0], K[..., 1, 2] = k[..., 2], -k[..., 0]
-    K[..., 2, 0], K[..., 2, 1] = -k[..., 1], k[..., 0]
-    s = np.sin(angle)[..., None, None]
-    c = (1.0 - np.cos(angle))[..., None, None]
-    return np.eye(3) + s * K + c * (K @ K)
+    return so3.exp(rotvec)
 
 
 def _raised_cosine(t_s: np.ndarray, period_s: float, phase_s: float = 0.0) -> np.ndarray:

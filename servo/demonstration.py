@@ -26,8 +26,9 @@ from handposture.camera import PinholeCamera
 from handposture.kinematics import hand_points_camera, hand_points_hand
 from handposture.model import HandModel
 from handposture.sequences import Sequence, pinch_angles
+from handposture.so3 import slerp
 
-from .desired import grasp_frame, min_jerk, slerp
+from .desired import grasp_frame, min_jerk
 from .errors import DesiredTrajectoryError
 from .setup import ServoSetup, rotation_xyz_deg
 
@@ -166,7 +167,7 @@ def _demonstration(model: HandModel, hand_camera: PinholeCamera, setup: ServoSet
     reach = min_jerk(t / plan.reach_s)
     T = np.tile(np.eye(4), (n, 1, 1))
     T[:, :3, 3] = start_p + reach[:, None] * (G[:3, 3] - start_p)
-    T[:, :3, :3] = slerp(np.broadcast_to(start_R, (n, 3, 3)), np.broadcast_to(G[:3, :3], (n, 3, 3)), reach)
+    T[:, :3, :3] = slerp(start_R, G[:3, :3], reach)
     # Back through the mapping into the glove camera, then the wrist from each frame's grasp frame.
     M, R_map = setup.transform_handcam_to_robot(hand_camera)
     M_inv = np.linalg.inv(M)

@@ -31,10 +31,11 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from handposture import so3
 from handposture.camera import PinholeCamera
 from handposture.model import HandModel
 from handposture.posture import rotation_angle_deg
-from handposture.sequences import rotation_from_vector
+from handposture.so3 import slerp
 from handposture.track import TrackFrame
 
 from .errors import DesiredTrajectoryError
@@ -84,38 +85,6 @@ def check_track_timing(times_s: np.ndarray, max_duration_s: float | None = MAX_T
         raise DesiredTrajectoryError(
             f"the track's median frame interval is {median:.6g} s (under {1 / median:.3g} frames per "
             f"second): its times look like milliseconds, not seconds; {_TIMING_HINT}")
-
-
-def _so3_log(R: np.ndarray) -> np.ndarray:
-    """Rotation vector (..., 3) of rotations (..., 3, 3)."""
-    R = np.asarray(R, dtype=float)
-    cos = np.clip((np.trace(R, axis1=-2, axis2=-1) - 1) / 2, -1.0, 1.0)
-    angle = np.arccos(cos)
-    w = np.stack([R[..., 2, 1] - R[..., 1, 2], R[..., 0, 2] - R[..., 2, 0], R[..., 1, 0] - R[..., 0, 1]], -1)
-    sin = np.sin(angle)
-    small = sin < 1e-7
-    with np.errstate(invalid="ignore", divide="ignore"):
-        factor = np.where(small, 0.5, angle / (2 * np.where(small, 1.0, sin)))
-    out = w * factor[..., None]
-    # Near pi: recover the axis from the symmetric part.
-    near_pi = (angle > np.pi - 1e-4)
-    if np.any(near_pi):
-        for idx in zip(*np.nonzero(np.atleast_1d(near_pi)), strict=False):
-            Ri = R[idx] if R.ndim > 2 else R
-            B = (Ri + np.eye(3)) / 2
-            axis = B[np.argmax(np.diag(B))]
-            axis = axis / np.linalg.norm(axis)
-            if R.ndim > 2:
-                out[idx] = axis * angle[idx]
-            else:
-                out = axis * angle
-    return out
-
-
-def slerp(Ra: np.ndarray, Rb: np.ndarray, tau: np.ndarray) -> np.ndarray:
-    """Geodesic interpolation ``Ra exp(tau log(Ra^T Rb))``; ``tau`` broadcast over leading axes."""
-    rel = np.swapaxes(Ra, -1, -2) @ Rb
-    return Ra @ rotation_from_vector(_so3_log(rel) * np.asarray(tau, dtype=float)[..., None])
 
 
 def min_jerk(tau: np.ndarray) -> np.ndarray:
@@ -351,14 +320,19 @@ class DesiredTrajectory:
         values = np.column_stack([self.positions_m, self.apertures_m])  # (N, 4)
         # Catmull-Rom tangents (one-sided at the ends), per unit time.
         tangents = np.gradient(values, self.times_s, axis=0)
+        steps = so3.log(np.swapaxes(self.rotations[:-1], -1, -2) @ self.rotations[1:])  # (N - 1, 3)
         for start in range(0, t.size, SAMPLE_CHUNK):
             part = slice(start, start + SAMPLE_CHUNK)
-            T[part, :3, :3], T[part, :3, 3], apertures[part] = self._sample_chunk(t[part], values, tangents)
+            T[part, :3, :3], T[part, :3, 3], apertures[part] = self._sample_chunk(t[part], values, tangents,
+                                                                                  steps)
         return T, apertures
 
-    def _sample_chunk(self, t: np.ndarray, values: np.ndarray,
-                      tangents: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """Rotations (M, 3, 3), positions (M, 3) and apertures (M,) at clamped times ``t`` (M,)."""
+    def _sample_chunk(self, t: np.ndarray, values: np.ndarray, tangents: np.ndarray,
+                      steps: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Rotations (M, 3, 3), positions (M, 3) and apertures (M,) at clamped times ``t`` (M,).
+
+        ``steps`` (N - 1, 3) are the knot intervals' rotation vectors ``log(R_k^T R_{k+1})``.
+        """
         n = self.times_s.size
         k = np.clip(np.searchsorted(self.times_s, t, side="right") - 1, 0, n - 2)
         t0, t1 = self.times_s[k], self.times_s[k + 1]
@@ -370,7 +344,8 @@ class DesiredTrajectory:
         h11 = tau**3 - tau**2
         out = (h00[:, None] * values[k] + (h10 * h)[:, None] * tangents[k]
                + h01[:, None] * values[k + 1] + (h11 * h)[:, None] * tangents[k + 1])
-        rotations = slerp(self.rotations[k], self.rotations[k + 1], tau)
+        # slerp between knots k and k + 1, R_k exp(tau log(R_k^T R_{k+1})), one log per knot interval.
+        rotations = self.rotations[k] @ so3.exp(tau[:, None] * steps[k])
         # The cubic may overshoot between knots: the aperture stays within the knots' range.
         return rotations, out[:, :3], np.clip(out[:, 3], self.apertures_m.min(), self.apertures_m.max())
 
@@ -493,8 +468,7 @@ def desired_from_track(frames: Sequence[TrackFrame], model: HandModel, setup: Se
             label = np.full(inner.size, "bridged")
         sigma = min_jerk(tau)
         pos[inner] = pos[a] + sigma[:, None] * (pos[b] - pos[a])
-        rot[inner] = slerp(np.broadcast_to(rot[a], (inner.size, 3, 3)),
-                           np.broadcast_to(rot[b], (inner.size, 3, 3)), sigma)
+        rot[inner] = slerp(rot[a], rot[b], sigma)
         ap[inner] = ap[a] + sigma * (ap[b] - ap[a])
         for j, lab in zip(inner, label, strict=True):
             src[j] = str(lab)

@@ -29,6 +29,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from handposture.posture import rotation_angle_deg
 from robots.camera import check_sees_points
 
 from .errors import ControllerConfigError, DesiredFeatureError
@@ -271,9 +272,7 @@ def simulate(controller, trajectory: FeatureTrajectory, q0: np.ndarray,
 
     if Td_log is not None:
         dp = np.linalg.norm(T_log[:, :3, 3] - Td_log[:, :3, 3], axis=1)
-        R_err = np.einsum("kji,kjl->kil", Td_log[:, :3, :3], T_log[:, :3, :3])
-        cos = np.clip((np.trace(R_err, axis1=1, axis2=2) - 1.0) / 2.0, -1.0, 1.0)
-        ang = np.degrees(np.arccos(cos))
+        ang = rotation_angle_deg(Td_log[:, :3, :3], T_log[:, :3, :3])
     else:
         dp = ang = np.full(K, np.nan)
     return SimulationLog(

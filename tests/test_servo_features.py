@@ -5,6 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+from handposture.so3 import skew
 from robots.arm import load_arm
 from robots.camera import look_at
 from robots.scene import default_scene
@@ -22,10 +23,6 @@ def _textbook(x, y, Z):
     # Chaumette & Hutchinson, "Visual servo control, Part I", IEEE RAM 2006, eq. (11).
     return np.array([[-1 / Z, 0, x / Z, x * y, -(1 + x**2), y],
                      [0, -1 / Z, y / Z, 1 + y**2, -x * y, -x]])
-
-
-def _skew(w):
-    return np.array([[0, -w[2], w[1]], [w[2], 0, -w[0]], [-w[1], w[0], 0]])
 
 
 @pytest.mark.parametrize("x, y, Z", [(0.0, 0.0, 1.0), (0.21, -0.13, 0.7), (-0.4, 0.35, 2.5)])
@@ -104,7 +101,7 @@ def test_image_jacobian_is_L_times_point_twist_times_frame_jacobian():
     for p in arm.point_set("3").points_tcp_m:
         r = T.rotation @ p
         pc = cam.world_to_camera(T.rotation @ p + T.translation)
-        twist = np.vstack([-R_cw @ (J[:3] - _skew(r) @ J[3:]), np.zeros((3, arm.nq))])
+        twist = np.vstack([-R_cw @ (J[:3] - skew(r) @ J[3:]), np.zeros((3, arm.nq))])
         rows.append(K2 @ _textbook(pc[0] / pc[2], pc[1] / pc[2], pc[2]) @ twist)
     np.testing.assert_allclose(f.jacobian_px, np.vstack(rows), rtol=1e-10, atol=1e-8)
 
