@@ -322,7 +322,7 @@ def _check_matrix_size(node, key: str, path: str) -> None:
     for name in ("rows", "cols"):
         sub = node.getNode(name)
         value = sub.real() if sub.isInt() or sub.isReal() else None
-        if value is None or value != int(value) or value < 1:
+        if value is None or not math.isfinite(value) or value != int(value) or value < 1:
             shown = "missing" if value is None else f"{value:g}"
             raise CalibrationError(f"{name} must be a positive integer, got {shown}", key, path)
         sizes.append(int(value))
@@ -332,6 +332,17 @@ def _check_matrix_size(node, key: str, path: str) -> None:
         raise CalibrationError(
             f"rows x cols = {sizes[0]}x{sizes[1]} = {sizes[0] * sizes[1]} values, but data holds "
             f"{count}; make them agree", key, path)
+
+
+def _image_size(node, key: str, path: str) -> int:
+    """``image_width`` or ``image_height``: a positive whole number of pixels (NaN, infinities,
+    fractions and values below 1 are refused, as :class:`CalibrationError` naming the key)."""
+    if node.empty() or not (node.isInt() or node.isReal()):
+        raise CalibrationError("missing or not a number", key, path)
+    value = node.real()
+    if not math.isfinite(value) or value != int(value) or value < 1:
+        raise CalibrationError(f"must be a positive whole number of pixels, got {value:g}", key, path)
+    return int(value)
 
 
 def _cv_detail(exc: BaseException) -> str:
@@ -387,27 +398,36 @@ def load_calibration(path: str | os.PathLike) -> PinholeCamera:
     if not fs.isOpened():
         raise CalibrationError("cannot be opened as OpenCV FileStorage YAML", path=path)
     try:
-        size = []
-        for key in ("image_width", "image_height"):
-            node = fs.getNode(key)
-            if node.empty() or not (node.isInt() or node.isReal()):
-                raise CalibrationError("missing or not a number", key, path)
-            size.append(int(node.real()))
-        K = _read_matrix(fs, "camera_matrix", path)
-        if K.shape != (3, 3):
-            raise CalibrationError(f"expected a 3x3 matrix, got {K.shape}", "camera_matrix", path)
-        dist = _read_matrix(fs, "distortion_coefficients", path, required=False)
-        if dist is None:
-            dist = np.zeros(5)
-        elif 1 not in dist.shape:
-            raise CalibrationError(
-                f"expected a 1xN or Nx1 matrix, got {dist.shape}", "distortion_coefficients", path
-            )
-        pose = _read_matrix(fs, "camera_pose", path, required=False)
-        if pose is not None and pose.shape != (4, 4):
-            raise CalibrationError(f"expected a 4x4 matrix, got {pose.shape}", "camera_pose", path)
+        return _camera_from_storage(fs, path)
+    except cv2.error as exc:  # e.g. a document whose top level is a list, not the keys
+        raise CalibrationError(
+            f"is not an OpenCV FileStorage mapping of the calibration keys ({_cv_detail(exc)})", path=path
+        ) from None
     finally:
         fs.release()
+
+
+def _camera_from_storage(fs: cv2.FileStorage, path: str) -> PinholeCamera:
+    """The camera of an opened calibration (see :func:`load_calibration`)."""
+    if not fs.root().isMap():
+        raise CalibrationError("is not a mapping of the calibration keys (image_width, camera_matrix, ...)",
+                               path=path)
+    size = []
+    for key in ("image_width", "image_height"):
+        size.append(_image_size(fs.getNode(key), key, path))
+    K = _read_matrix(fs, "camera_matrix", path)
+    if K.shape != (3, 3):
+        raise CalibrationError(f"expected a 3x3 matrix, got {K.shape}", "camera_matrix", path)
+    dist = _read_matrix(fs, "distortion_coefficients", path, required=False)
+    if dist is None:
+        dist = np.zeros(5)
+    elif 1 not in dist.shape:
+        raise CalibrationError(
+            f"expected a 1xN or Nx1 matrix, got {dist.shape}", "distortion_coefficients", path
+        )
+    pose = _read_matrix(fs, "camera_pose", path, required=False)
+    if pose is not None and pose.shape != (4, 4):
+        raise CalibrationError(f"expected a 4x4 matrix, got {pose.shape}", "camera_pose", path)
     try:
         camera = PinholeCamera(K, dist.ravel(), size[0], size[1], pose)
     except CalibrationError as exc:
