@@ -80,7 +80,7 @@ def test_a_folder_or_a_missing_folder_is_refused(tmp_path):
 
 def _trials_cmd(results, json_path):
     return [sys.executable, "-m", "servo.cli", "trials", "--n", "8", "--vision", "truth",
-            "--results", str(results), "--json", str(json_path)]
+            "--features", "2,3", "--results", str(results), "--json", str(json_path)]
 
 
 def _wait_for_lines(path, count, proc, timeout_s=60.0):
