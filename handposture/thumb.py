@@ -147,27 +147,36 @@ class ThumbSolver:
         n = np.array([c * n_local[0] + s * n_local[2], n_local[1], -s * n_local[0] + c * n_local[2]])
         return O, n
 
+    def _plane_crossing(self, R: np.ndarray, t: np.ndarray, ray_camera: np.ndarray, pred: np.ndarray):
+        """``(o, d, lambda)``: optical centre and line of sight in the hand frame, and where the line
+        meets the predicted plane of motion (None when it runs along the plane or behind)."""
+        o = -(R.T @ t)
+        d = R.T @ np.asarray(ray_camera, float)
+        O, n = self.plane(pred)
+        nd = float(n @ d)
+        lam = float(n @ (O - o)) / nd if abs(nd) > 1e-9 else math.nan
+        return o, d, (lam if math.isfinite(lam) and lam > 0 else None)
+
+    def _along_line_of_sight(self, o: np.ndarray, d: np.ndarray, lam: float | None, pred: np.ndarray):
+        """The line of sight sampled over ``±search_m`` around ``lam`` (or, when it runs along the
+        plane, around the wrist's depth) and :func:`handposture.ik.thumb_ik` of every sample."""
+        centre = float(d @ (-o)) if lam is None else lam
+        lams = centre + np.linspace(-self.search_m, self.search_m, self.samples)
+        lams = lams[lams > 0]
+        return lams, thumb_ik(self.finger, o[None, :] + lams[:, None] * d[None, :], pred)
+
     def fit(self, rotation: np.ndarray, translation_m: np.ndarray, ray_camera: np.ndarray,
             predicted_rad: np.ndarray | None = None) -> ThumbFit:
         """Thumb angles from the unit line of sight ``ray_camera`` (3,) of its tip cue."""
         R = np.asarray(rotation, float)
         t = np.asarray(translation_m, float)
         pred = self.finger.rest_rad if predicted_rad is None else np.asarray(predicted_rad, float)
-        o = -(R.T @ t)
-        d = R.T @ np.asarray(ray_camera, float)
-        O, n = self.plane(pred)
-        nd = float(n @ d)
-        lam = float(n @ (O - o)) / nd if abs(nd) > 1e-9 else np.nan
-        if np.isfinite(lam) and lam > 0:
+        o, d, lam = self._plane_crossing(R, t, ray_camera, pred)
+        if lam is not None:
             q = thumb_ik_point(self.finger, o + lam * d, pred)
             if q is not None:
                 return ThumbFit(q, True, 0.0, lam)
-        else:
-            # The line of sight runs along the plane: search around the wrist's depth instead.
-            lam = float(d @ (-o))
-        lams = lam + np.linspace(-self.search_m, self.search_m, self.samples)
-        lams = lams[lams > 0]
-        res = thumb_ik(self.finger, o[None, :] + lams[:, None] * d[None, :], pred)
+        lams, res = self._along_line_of_sight(o, d, lam, pred)
         if np.any(res.reachable):
             span = self.finger.upper_rad - self.finger.lower_rad
             cost = np.sum(((res.q_rad - pred) / span) ** 2, axis=1) + np.where(res.reachable, 0.0, np.inf)
@@ -184,16 +193,8 @@ class ThumbSolver:
         R = np.asarray(rotation, float)
         t = np.asarray(translation_m, float)
         pred = self.finger.rest_rad if predicted_rad is None else np.asarray(predicted_rad, float)
-        o = -(R.T @ t)
-        d = R.T @ np.asarray(ray_camera, float)
-        O, n = self.plane(pred)
-        nd = float(n @ d)
-        lam = float(n @ (O - o)) / nd if abs(nd) > 1e-9 else float(d @ (-o))
-        if not (np.isfinite(lam) and lam > 0):
-            lam = float(d @ (-o))
-        lams = lam + np.linspace(-self.search_m, self.search_m, self.samples)
-        lams = lams[lams > 0]
-        res = thumb_ik(self.finger, o[None, :] + lams[:, None] * d[None, :], pred)
+        o, d, lam = self._plane_crossing(R, t, ray_camera, pred)
+        lams, res = self._along_line_of_sight(o, d, lam, pred)
         if not np.any(res.reachable):
             return self.fit(R, t, ray_camera, predicted_rad)
         span = self.finger.upper_rad - self.finger.lower_rad
