@@ -14,7 +14,6 @@ the last file is complete, so an error or an interruption leaves nothing half-wr
 
 from __future__ import annotations
 
-import contextlib
 import os
 import shutil
 from collections.abc import Iterable
@@ -24,7 +23,7 @@ from pathlib import Path
 import cv2
 import numpy as np
 
-from .atomic import make_temp_folder
+from .atomic import make_temp_folder, replace_folder
 from .camera import PinholeCamera, save_calibration
 from .errors import HandPostureError
 from .model import HandModel
@@ -157,22 +156,11 @@ def _name_final_paths(exc: OSError, tmp: Path, out: Path) -> None:
 
 
 def _replace_folder(new: Path, out: Path, overwrite: bool) -> None:
-    """Rename ``new`` onto ``out``; an existing ``out`` is moved aside first and removed after."""
-    if not out.exists():
-        os.replace(new, out)
-        return
-    if not overwrite and any(out.iterdir()):
+    """Rename ``new`` onto ``out`` (:func:`handposture.atomic.replace_folder`), unless an ``out`` that
+    was empty or absent when the render began has gained files meanwhile and ``overwrite`` is off."""
+    if out.exists() and not overwrite and any(out.iterdir()):
         raise HandPostureError(f"{out} appeared while rendering; remove it or choose another folder")
-    old = make_temp_folder(out)
-    old.rmdir()
-    os.replace(out, old)
-    try:
-        os.replace(new, out)
-    except BaseException:
-        with contextlib.suppress(OSError):
-            os.replace(old, out)
-        raise
-    shutil.rmtree(old, ignore_errors=True)
+    replace_folder(new, out)
 
 
 def read_hand_text(path: str | os.PathLike | None) -> str:

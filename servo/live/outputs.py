@@ -8,13 +8,12 @@ replaced only if it is empty or holds a previous live run's outputs.
 
 from __future__ import annotations
 
-import contextlib
 import json
 import os
 import shutil
 from pathlib import Path
 
-from handposture.atomic import make_temp_folder
+from handposture.atomic import make_temp_folder, replace_folder
 from handposture.model import HandModel
 from handposture.track import TrackWriter
 
@@ -63,25 +62,10 @@ def write_outputs(result: LiveResult, out: str | os.PathLike, model: HandModel, 
             save_playback(ServoPlayback.from_log(result.log, robot, point_set), tmp / LOG_NAME)
         with open(tmp / SUMMARY_NAME, "w", encoding="utf-8") as handle:
             json.dump(json_safe(summary), handle, indent=1, allow_nan=False)
-        _replace(tmp, out)
+        replace_folder(tmp, out)
     except BaseException:
         shutil.rmtree(tmp, ignore_errors=True)
         raise
     return out
 
 
-def _replace(new: Path, out: Path) -> None:
-    """Rename ``new`` onto ``out``; an existing ``out`` is moved aside first and removed after."""
-    if not out.exists():
-        os.replace(new, out)
-        return
-    old = make_temp_folder(out)
-    old.rmdir()
-    os.replace(out, old)
-    try:
-        os.replace(new, out)
-    except BaseException:
-        with contextlib.suppress(OSError):
-            os.replace(old, out)
-        raise
-    shutil.rmtree(old, ignore_errors=True)
