@@ -45,6 +45,19 @@ def run_bench(only: list[str] | None = None, quick: bool = False,
     return results
 
 
+def format_rows(results: dict, cols: list[tuple[str, str, float, str]], name_width: int) -> list[str]:
+    """The header and one line per entry of ``results`` ({name: {key: value}}) for columns
+    ``(title, key, scale, format)``; a missing value is ``-``."""
+    lines = [f"{'':<{name_width}}" + "".join(f"{c[0]:>9}" for c in cols)]
+    for name, r in results.items():
+        cells = []
+        for _, key, scale, fmt in cols:
+            v = r.get(key)
+            cells.append(f"{'-':>9}" if v is None else f"{v * scale:>9{fmt}}")
+        lines.append(f"{name:<{name_width}}" + "".join(cells))
+    return lines
+
+
 def tables(results: dict) -> str:
     """The plain-text tables of every section in ``results``."""
     parts = []

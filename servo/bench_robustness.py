@@ -149,20 +149,18 @@ def run(quick: bool = False, progress=None) -> dict:
 
 
 def table(results: dict) -> str:
+    from .bench import format_rows
+
     cols = [("ok%", "ok_rate_palm_visible", 100, ".1f"), ("run", "wrong_branch_longest_run", 1, ".0f"),
             ("rot°", "wrist_rot_deg_median", 1, ".2f"), ("t mm", "wrist_trans_mm_median", 1, ".1f"),
             ("cue px", "cue_px_median", 1, ".2f"), ("vis mm", "visible_tip_mm_median", 1, ".1f"),
             ("fps", "tracker_fps", 1, ".0f"), ("×hsv", "time_over_hsv", 1, ".1f")]
     lines = ["targets: ok>=99%, wrong-branch run<=5 frames, rot<=2°, t<=5mm, cue<=0.5px, "
              "fps>=1000 and <=3.5x HSV (640x480, no decoding)",
-             f"{'condition':<22}" + "".join(f"{c[0]:>9}" for c in cols)]
-    for name, r in results.items():
-        cells = []
-        for _, key, scale, fmt in cols:
-            v = r.get(key)
-            cells.append(f"{'-':>9}" if v is None else f"{v * scale:>9{fmt}}")
-        lines.append(f"{name:<22}" + "".join(cells))
-    return "\n".join(lines)
+]
+    rows = format_rows(results, cols, 22)
+    rows[0] = f"{'condition':<22}" + rows[0][22:]
+    return "\n".join(lines + rows)
 
 
 def plot(results: dict, path: str | Path) -> Path:

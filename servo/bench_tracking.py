@@ -153,6 +153,8 @@ def run(quick: bool = False, progress=None) -> dict:
 
 
 def table(results: dict) -> str:
+    from .bench import format_rows
+
     cols = [("ok%", "ok_rate_palm_visible", 100, ".1f"), ("rot°", "wrist_rot_deg_median", 1, ".2f"),
             ("t mm", "wrist_trans_mm_median", 1, ".1f"), ("vis mm", "visible_tip_mm_median", 1, ".1f"),
             ("occ mm", "occluded_tip_mm_median", 1, ".1f"), ("all mm", "all_points_mm_median", 1, ".1f"),
@@ -161,18 +163,14 @@ def table(results: dict) -> str:
             ("lat mm", "visible_tip_lateral_mm_median", 1, ".1f"),
             ("rule mm", "fit_true_cues_tip_mm_median", 1, ".1f"),
             ("q0* mm", "oracle_abduction_tip_mm_median", 1, ".1f"),
-            ("filter mm", "finger_filter_visible_tip_mm_median", 1, ".1f"),
+            ("filt mm", "finger_filter_visible_tip_mm_median", 1, ".1f"),
             ("fps", "tracker_fps", 1, ".0f"), ("fps+dec", "tracker_fps_with_decoding", 1, ".0f"),
             ("hsv fps", "hsv_fps", 1, ".0f")]
     lines = ["targets: ok>=99% rot<=2° t<=5mm vis<=8mm occ<=20mm cue<=0.5px fps>=500 (no decoding)",
              "rule mm / q0* mm: index..little tip error with the true wrist and exact cues, by the "
-             "tracker's abduction rule / with the true abduction (what limits vis mm); filter mm: vis mm "
+             "tracker's abduction rule / with the true abduction (what limits vis mm); filt mm: vis mm "
              "with the filter over the abduction families in time (handposture.finger_filter)",
-             f"{'sequence':<20}" + "".join(f"{c[0]:>9}" for c in cols)]
-    for name, r in results.items():
-        cells = []
-        for _, key, scale, fmt in cols:
-            v = r.get(key)
-            cells.append(f"{'-':>9}" if v is None else f"{v * scale:>9{fmt}}")
-        lines.append(f"{name:<20}" + "".join(cells))
-    return "\n".join(lines)
+]
+    rows = format_rows(results, cols, 20)
+    rows[0] = f"{'sequence':<20}" + rows[0][20:]
+    return "\n".join(lines + rows)
