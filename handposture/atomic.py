@@ -12,8 +12,10 @@ from __future__ import annotations
 import contextlib
 import os
 import shutil
+import signal
 import stat
 import tempfile
+import threading
 from collections.abc import Iterator
 from pathlib import Path
 
@@ -51,6 +53,22 @@ def _folder_of(path: Path) -> Path:
 
 def _temp_prefix(name: str) -> str:
     return f".{name[:TEMP_STEM_CHARS]}."
+
+
+@contextlib.contextmanager
+def signals_deferred() -> Iterator[None]:
+    """Hold SIGINT and SIGTERM back for the block (main thread, POSIX): a temporary created inside it
+    is known to the cleanup that follows before the signal's exception can be raised. Signals that
+    arrived meanwhile are delivered when the block ends."""
+    if not hasattr(signal, "pthread_sigmask") or threading.current_thread() is not threading.main_thread():
+        yield
+        return
+    held = {signal.SIGINT, signal.SIGTERM}
+    previous = signal.pthread_sigmask(signal.SIG_BLOCK, held)
+    try:
+        yield
+    finally:
+        signal.pthread_sigmask(signal.SIG_SETMASK, previous)
 
 
 def make_temp_folder(target: str | os.PathLike) -> Path:
@@ -94,9 +112,10 @@ def atomic_path(path: str | os.PathLike, suffix: str | None = None) -> Iterator[
         raise FileNotFoundError(f"cannot write {path}: folder {folder} does not exist; create it first")
     if suffix is None:
         suffix = path.suffix if len(path.suffix) <= TEMP_SUFFIX_CHARS else ""
-    fd, tmp = tempfile.mkstemp(prefix=_temp_prefix(path.name), suffix=f".tmp{suffix}", dir=folder)
-    os.close(fd)
-    tmp_path = Path(tmp)
+    with signals_deferred():  # a signal between creating and the try below would leave it behind
+        fd, tmp = tempfile.mkstemp(prefix=_temp_prefix(path.name), suffix=f".tmp{suffix}", dir=folder)
+        os.close(fd)
+        tmp_path = Path(tmp)
     try:
         yield tmp_path
         os.chmod(tmp_path, _final_mode(path))
@@ -171,9 +190,11 @@ def atomic_folder(target: str | os.PathLike, marker: str | None = None) -> Itera
     if target.is_dir() and any(target.iterdir()) and marker and not (target / marker).exists():
         raise FileExistsError(f"{target} holds other files (no {marker}); it would be replaced as a whole: "
                               "choose a new or empty folder")
-    tmp = make_temp_folder(target)
+    with signals_deferred():  # a signal between creating and the try below would leave it behind
+        tmp = make_temp_folder(target)
     try:
         yield tmp
         replace_folder(tmp, target)
     finally:
-        shutil.rmtree(tmp, ignore_errors=True)
+        with signals_deferred():
+            shutil.rmtree(tmp, ignore_errors=True)

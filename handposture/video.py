@@ -23,7 +23,7 @@ from pathlib import Path
 import cv2
 import numpy as np
 
-from .atomic import make_temp_folder, replace_folder
+from .atomic import make_temp_folder, replace_folder, signals_deferred
 from .camera import PinholeCamera, save_calibration
 from .errors import HandPostureError
 from .model import HandModel
@@ -105,7 +105,8 @@ def write_sequence_folder(out_dir: str | os.PathLike, frames: Iterable[tuple[np.
         If the folder cannot be written, a frame does not match the camera size, or no frame comes.
     """
     out = check_output_folder(out_dir, overwrite)
-    tmp = make_temp_folder(out)
+    with signals_deferred():  # created and known to the cleanup below before a signal can strike
+        tmp = make_temp_folder(out)
     writer = None
     try:
         (tmp / FRAMES_DIR).mkdir()

@@ -13,7 +13,7 @@ import os
 import shutil
 from pathlib import Path
 
-from handposture.atomic import make_temp_folder, replace_folder
+from handposture.atomic import make_temp_folder, replace_folder, signals_deferred
 from handposture.model import HandModel
 from handposture.track import TrackWriter
 
@@ -53,7 +53,8 @@ def write_outputs(result: LiveResult, out: str | os.PathLike, model: HandModel, 
     from ..viewer.log_file import ServoPlayback, save_playback
 
     out = check_out_folder(out)
-    tmp = make_temp_folder(out)
+    with signals_deferred():  # created and known to the cleanup below before a signal can strike
+        tmp = make_temp_folder(out)
     try:
         with TrackWriter(tmp / TRACK_NAME, model) as writer:
             for frame in result.frames:
