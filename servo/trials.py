@@ -390,7 +390,12 @@ def servo_desired(desired: DesiredTrajectory, arm: Arm, scene: Scene, feature_se
     dt = 1.0 / config.control_rate_hz
     times = np.arange(desired.times_s[0], desired.times_s[-1] + config.settle_s + 1e-9, dt)
     poses, apertures = desired.sample(times)
-    q0 = solve_tcp_pose(arm, poses[0])
+    start = poses[0].copy()
+    if config.table_limit and config.controller != "ibvs":
+        # The arm starts where the table limit allows: a first pose below it is lifted.
+        guard = table_guard(arm, scene, config)
+        start[2, 3] += max(0.0, guard.floor_z_m + guard.margin_m - float(guard.heights_m(start).min()))
+    q0 = solve_tcp_pose(arm, start)
     traj = feature_trajectory_from_poses(scene.camera, arm.point_set(feature_set), times, poses, apertures)
     sim_config = SimulationConfig(noise_px=config.noise_px, drop_probability=config.drop_probability,
                                   latency_s=config.latency_s, camera_rate_hz=config.camera_rate_hz,
