@@ -5,7 +5,9 @@ angle of ``R_t^T R``), wrist translation error, 3D error of the fingertips the t
 (``visible >= 0.3``) and of the occluded ones, the error of every finger point, the component of the
 visible-tip error along the true line of sight (depth: where a single cue leaves the ambiguity) and
 across it (lateral), and
-the pixel error of the visible cues. The ok-rate counts the frames whose three palm dots are visible.
+the pixel error of the visible cues, and the share of visible tips whose error along the line of sight
+is within the standard deviation the track states for it (``tip_sigma_m``; an honest one gives about
+68 %). The ok-rate counts the frames whose three palm dots are visible.
 A frame whose wrist rotation is more than :data:`WRONG_BRANCH_DEG` off is on a wrong palm branch (a
 wrong dot labelling or the other P3P solution); the longest run of such frames is reported.
 """
@@ -39,6 +41,7 @@ def track_accuracy(tracked: Sequence[TrackFrame], truth: Sequence[TrackFrame]) -
     Frames are paired in order; the shorter sequence sets the count.
     """
     rot, trans, vis, occ, allp, cue, depth, lateral = [], [], [], [], [], [], [], []
+    within = []  # visible tips whose error along the line of sight is within their stated sigma
     palm_visible = ok_palm = ok = 0
     run = longest_run = wrong = 0
     for out, tr in zip(tracked, truth, strict=False):
@@ -66,6 +69,8 @@ def track_accuracy(tracked: Sequence[TrackFrame], truth: Sequence[TrackFrame]) -
                 along = float(err @ ray)
                 depth.append(1e3 * abs(along))
                 lateral.append(1e3 * float(np.linalg.norm(err - along * ray)))
+                if out.tip_sigma_m is not None:
+                    within.append(abs(along) <= float(out.tip_sigma_m[k, 0]))
                 if np.all(np.isfinite(out.tip_cues_px[k])) and np.all(np.isfinite(tr.tip_cues_px[k])):
                     cue.append(float(np.linalg.norm(out.tip_cues_px[k] - tr.tip_cues_px[k])))
             else:
@@ -76,6 +81,7 @@ def track_accuracy(tracked: Sequence[TrackFrame], truth: Sequence[TrackFrame]) -
                 cue.append(float(np.linalg.norm(out.palm_cues_px[k] - tr.palm_cues_px[k])))
     n = min(len(tracked), len(truth))
     result = {"frames": n, "ok_frames": ok, "wrong_branch_frames": wrong,
+              "visible_tip_within_1sigma": float(np.mean(within)) if within else None,
               "wrong_branch_longest_run": longest_run,
               "ok_rate_palm_visible": ok_palm / palm_visible if palm_visible else None}
     for key, values in (("wrist_rot_deg", rot), ("wrist_trans_mm", trans), ("visible_tip_mm", vis),

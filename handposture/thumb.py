@@ -121,12 +121,15 @@ def thumb_ik_point(finger: FingerModel, tip_hand_m, q_hint_rad) -> np.ndarray | 
 
 @dataclass(frozen=True)
 class ThumbFit:
-    """Thumb angles ``(q0, q1, q2)`` (3,), whether the tip was reached, and the IK distance (m)."""
+    """Thumb angles ``(q0, q1, q2)`` (3,), whether the tip was reached, the IK distance (m), the
+    distance of the tip along its line of sight (m) and, where computed, its standard deviation over
+    the reachable part of the line of sight (m; NaN otherwise)."""
 
     q_rad: np.ndarray
     reachable: bool
     distance_m: float
     depth_m: float
+    depth_sigma_m: float = math.nan
 
 
 class ThumbSolver:
@@ -198,6 +201,30 @@ class ThumbSolver:
         if not np.any(res.reachable):
             return self.fit(R, t, ray_camera, predicted_rad)
         span = self.finger.upper_rad - self.finger.lower_rad
-        total = np.asarray(score(res.q_rad), float) - np.sum(((res.q_rad - pred) / span) ** 2, axis=1)
+        loglik = np.asarray(score(res.q_rad), float)
+        total = loglik - np.sum(((res.q_rad - pred) / span) ** 2, axis=1)
         k = int(np.argmax(np.where(res.reachable, total, -np.inf)))
-        return ThumbFit(res.q_rad[k], True, 0.0, float(lams[k]))
+        return ThumbFit(res.q_rad[k], True, 0.0, float(lams[k]),
+                        weighted_spread(lams, res.reachable, loglik))
+
+    def depth_spread(self, rotation: np.ndarray, translation_m: np.ndarray, ray_camera: np.ndarray,
+                     predicted_rad: np.ndarray | None = None) -> float:
+        """Standard deviation of the tip's distance along its line of sight over the part of it the
+        thumb reaches (the single cue's ambiguity; NaN when it reaches none)."""
+        R, t = np.asarray(rotation, float), np.asarray(translation_m, float)
+        pred = self.finger.rest_rad if predicted_rad is None else np.asarray(predicted_rad, float)
+        o, d, lam = self._plane_crossing(R, t, ray_camera, pred)
+        lams, res = self._along_line_of_sight(o, d, lam, pred)
+        return weighted_spread(lams, res.reachable, np.zeros(len(lams)))
+
+
+def weighted_spread(values: np.ndarray, keep: np.ndarray, loglik: np.ndarray) -> float:
+    """Standard deviation of ``values`` over ``keep`` with weights ``exp(loglik)`` (NaN if none kept)."""
+    keep = np.asarray(keep, bool)
+    if not np.any(keep):
+        return math.nan
+    v, ll = np.asarray(values, float)[keep], np.asarray(loglik, float)[keep]
+    w = np.exp(ll - ll.max())
+    w /= w.sum()
+    mean = float(w @ v)
+    return math.sqrt(max(float(w @ (v - mean) ** 2), 0.0))

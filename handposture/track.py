@@ -51,6 +51,9 @@ class TrackFrame:
         Free text.
     visible:
         Optional ground-truth visibility fraction per cue name (``palm0..palm2``, fingers).
+    tip_sigma_m:
+        Optional (5, 2): per fingertip, the standard deviation of its position along its line of
+        sight and across it, metres (JSON ``tip_sigma_m``: ``{finger: [along, across]}``).
     """
 
     frame: int
@@ -65,6 +68,7 @@ class TrackFrame:
     warnings: tuple[str, ...] = ()
     reason: str | None = None
     visible: dict[str, float] | None = None
+    tip_sigma_m: np.ndarray | None = None
 
     def __post_init__(self):
         for name, shape in (("palm_cues_px", (3, 2)), ("tip_cues_px", (5, 2))):
@@ -72,7 +76,8 @@ class TrackFrame:
             if value.shape != shape:
                 raise TrackFileError(f"{name} must have shape {shape}, got {value.shape}")
             object.__setattr__(self, name, value)
-        for name, shape in (("points_camera_m", (5, 4, 3)), ("markers_camera_m", (3, 3))):
+        for name, shape in (("points_camera_m", (5, 4, 3)), ("markers_camera_m", (3, 3)),
+                            ("tip_sigma_m", (5, 2))):
             value = getattr(self, name)
             if value is not None:
                 value = np.array(value, dtype=float)
@@ -113,6 +118,8 @@ class TrackFrame:
         out["warnings"] = list(self.warnings)
         if self.visible is not None:
             out["visible"] = {k: float(v) for k, v in self.visible.items()}
+        if self.tip_sigma_m is not None:
+            out["tip_sigma_m"] = {n: self.tip_sigma_m[i].tolist() for i, n in enumerate(FINGER_NAMES)}
         return out
 
     @staticmethod
@@ -161,18 +168,22 @@ class TrackFrame:
             palm = cues.get("palm") or [None, None, None]
             palm_px = np.array([_uv_from(uv) for uv in palm], float)
             tips_px = np.array([_uv_from(cues.get(n)) for n in FINGER_NAMES], float)
+            sigma = obj.get("tip_sigma_m")
+            sigma = None if sigma is None else np.array(
+                [_finite(sigma[n], f"tip_sigma_m.{n}", bad) for n in FINGER_NAMES], float)
             return TrackFrame(
                 frame=frame, time_s=time_s, ok=ok, posture=posture, points_camera_m=points,
                 markers_camera_m=markers, palm_cues_px=palm_px, tip_cues_px=tips_px,
                 occluded=tuple(obj.get("occluded") or ()), warnings=tuple(obj.get("warnings") or ()),
-                reason=obj.get("reason"), visible=obj.get("visible"),
+                reason=obj.get("reason"), visible=obj.get("visible"), tip_sigma_m=sigma,
             )
         except TrackFileError as exc:
             if str(exc).startswith(where):  # already names the line
                 raise
             raise bad(str(exc)) from None
         except Exception as exc:  # noqa: BLE001
-            raise bad(f"bad 'points', 'palm_markers' or 'cues' ({type(exc).__name__}: {exc})") from None
+            raise bad(f"bad 'points', 'palm_markers', 'cues' or 'tip_sigma_m' ({type(exc).__name__}: {exc})"
+                      ) from None
 
 
 def _finite(value, name: str, bad) -> np.ndarray:

@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import itertools
 import math
+from dataclasses import replace
 from typing import NamedTuple
 
 import cv2
@@ -32,7 +33,7 @@ from .occlusion import OcclusionModel
 from .palm_pose import ReachSamples, choose_solution, palm_pose_solutions, tip_consistency
 from .posture import HandPosture, WristPose, rotation_angle_deg
 from .smoothing import PostureSmoother
-from .thumb import ThumbSolver
+from .thumb import ThumbSolver, weighted_spread
 from .track import TrackFrame
 
 #: Frames without the palm after which the history is dropped.
@@ -67,6 +68,11 @@ ACCEPT_SCORE = 15.0
 
 #: Score handicap of a hypothesis per weak palm-dot blob in its triple (see HandTracker._triples).
 WEAK_DOT_HANDICAP = 4.0
+
+#: Standard deviation of a tip cue's centre (pixels), and of a tip that was not seen (m), for the
+#: uncertainty each tracked tip carries (TrackFrame.tip_sigma_m).
+CUE_SIGMA_PX = 0.5
+UNSEEN_SIGMA_M = 0.03
 
 #: Most palm-dot candidates whose triples are tried at an acquisition (6: 20 triples).
 MAX_CANDIDATES = 6
@@ -409,28 +415,34 @@ class HandTracker:
 
     # -------------------------------------------------------------- fingers
     def _fit_fingers(self, R: np.ndarray, t: np.ndarray, rays: np.ndarray, seen: np.ndarray,
-                     q_pred: np.ndarray | None, directions: np.ndarray | None = None) -> FingerFit:
-        """index..little. By the paper's rule with the prediction term (:meth:`FingerSolver.fit`),
-        plus, for the fingers whose attachment direction was seen (``directions`` (4,), NaN where
-        not), the agreement of each candidate's image direction from tip to distal joint with it
+                     q_pred: np.ndarray | None, directions: np.ndarray | None = None
+                     ) -> tuple[FingerFit, np.ndarray]:
+        """index..little, and the standard deviation (4,) of each seen tip along its line of sight.
+
+        By the paper's rule with the prediction term (:meth:`FingerSolver.fit`), plus, for the
+        fingers whose attachment direction was seen (``directions`` (4,), NaN where not), the
+        agreement of each candidate's image direction from tip to distal joint with it
         (:mod:`handposture.finger_direction`); or by the filter over the families in time
-        (:mod:`handposture.finger_filter`), restarted after an acquisition or a switch."""
+        (:mod:`handposture.finger_filter`), restarted after an acquisition or a switch. The spread is
+        over the reachable candidates of the family, weighted by the direction's likelihood where it
+        was seen (the rule is a choice, not a likelihood: it does not narrow it).
+        """
         observed = directions is not None and bool(np.any(np.isfinite(directions) & seen))
-        if self.family is None and not observed:
-            return self.fingers.fit(R, t, rays, seen, q_pred)
         grid = self.fingers.q0_grid
         origin = -(R.T @ t)
         dirs = np.where(seen[:, None], rays, np.array([0.0, 0.0, 1.0])) @ R
-        cand, margin, _ = self.fingers.evaluate(origin, dirs, grid)
+        cand, margin, lam = self.fingers.evaluate(origin, dirs, grid)
+        loglik = self._direction_scores(R, t, cand, directions, seen) if observed else np.zeros(lam.shape)
+        sigma = np.array([weighted_spread(lam[i], seen[i] & (margin[i] >= 0), loglik[i]) for i in range(4)])
+        if self.family is None and not observed:
+            return self.fingers.fit(R, t, rays, seen, q_pred), sigma
         if self.family is not None:
             if q_pred is None:
                 self.family.reset()
             score = self.family.update(cand, margin, seen)
         else:
             score = self.fingers.rule_score(grid, cand, margin, q_pred)
-        if observed:
-            score = score + self._direction_scores(R, t, cand, directions, seen)
-        return self.fingers.fit_scored(R, t, rays, seen, score, q_pred)
+        return self.fingers.fit_scored(R, t, rays, seen, score + loglik, q_pred), sigma
 
     def _direction_scores(self, R: np.ndarray, t: np.ndarray, cand: np.ndarray,
                           directions: np.ndarray, seen: np.ndarray) -> np.ndarray:
@@ -451,7 +463,8 @@ class HandTracker:
         direction = self._attachment_directions(image_bgr, cues, cue_pred, fingers=(0,))[0] \
             if self.directions else math.nan
         if not math.isfinite(direction):
-            return self.thumb.fit(R, t, ray, q_pred)
+            fit = self.thumb.fit(R, t, ray, q_pred)
+            return replace(fit, depth_sigma_m=self.thumb.depth_spread(R, t, ray, q_pred))
         finger = self.model.fingers[0]
 
         def score(q: np.ndarray) -> np.ndarray:
@@ -524,16 +537,17 @@ class HandTracker:
         seen = cues.tip_seen
         rays = self.camera.lines_of_sight(np.nan_to_num(cues.tip_uv_px))
         directions = self._attachment_directions(image_bgr, cues, cue_pred) if self.directions else None
-        fit = self._fit_fingers(R, t, rays[1:], seen[1:], None if q_pred is None else q_pred[1:],
-                                directions)
+        fit, along = self._fit_fingers(R, t, rays[1:], seen[1:], None if q_pred is None else q_pred[1:],
+                                       directions)
         q[1:] = np.where(seen[1:, None], fit.angles_rad, q[1:])
         unreachable = np.nonzero(seen[1:] & ~fit.reachable)[0]
         for i in unreachable:
             warnings.append(f"{FINGER_NAMES[i + 1]} tip cue out of reach; nearest posture kept")
         self.unreachable_frames = self.unreachable_frames + 1 if unreachable.size else 0
+        along = np.concatenate([[math.nan], along])
         if seen[0]:
             th = self._fit_thumb(image_bgr, cues, cue_pred, R, t, rays[0], q[0])
-            q[0] = th.q_rad
+            q[0], along[0] = th.q_rad, th.depth_sigma_m
             if not th.reachable:
                 warnings.append(f"thumb tip cue out of reach by {1000 * th.distance_m:.1f} mm")
         occluded = []
@@ -561,4 +575,18 @@ class HandTracker:
         fingers_cam, markers_cam = self.fk(out.wrist.rotation, out.wrist.translation_m, out.angles_rad)
         return TrackFrame(frame=frame, time_s=time_s, ok=True, posture=out, points_camera_m=fingers_cam,
                           markers_camera_m=markers_cam, palm_cues_px=cues.palm_uv_px,
-                          tip_cues_px=cues.tip_uv_px, occluded=tuple(occluded), warnings=tuple(warnings))
+                          tip_cues_px=cues.tip_uv_px, occluded=tuple(occluded), warnings=tuple(warnings),
+                          tip_sigma_m=self._tip_sigmas(fingers_cam[:, 3], along, seen))
+
+    def _tip_sigmas(self, tips_camera_m: np.ndarray, along_m: np.ndarray, seen: np.ndarray) -> np.ndarray:
+        """(5, 2): each tip's standard deviation along its line of sight and across it (m).
+
+        Across: the cue's centre error, :data:`CUE_SIGMA_PX` at the tip's distance. Along: the spread
+        of the single cue's family (at least the across value); a tip not seen, or whose family
+        reaches nothing, :data:`UNSEEN_SIGMA_M` both ways."""
+        dist = np.linalg.norm(tips_camera_m, axis=1)
+        across = dist * CUE_SIGMA_PX / self.camera.fx
+        along = np.where(np.isfinite(along_m), np.maximum(along_m, across), UNSEEN_SIGMA_M)
+        out = np.column_stack([along, across])
+        out[~np.asarray(seen, bool)] = UNSEEN_SIGMA_M
+        return out

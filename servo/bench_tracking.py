@@ -164,12 +164,14 @@ def table(results: dict) -> str:
             ("rule mm", "fit_true_cues_tip_mm_median", 1, ".1f"),
             ("q0* mm", "oracle_abduction_tip_mm_median", 1, ".1f"),
             ("filt mm", "finger_filter_visible_tip_mm_median", 1, ".1f"),
+            ("1σ %", "visible_tip_within_1sigma", 100, ".0f"),
             ("fps", "tracker_fps", 1, ".0f"), ("fps+dec", "tracker_fps_with_decoding", 1, ".0f"),
             ("hsv fps", "hsv_fps", 1, ".0f")]
     lines = ["targets: ok>=99% rot<=2° t<=5mm vis<=8mm occ<=20mm cue<=0.5px fps>=500 (no decoding)",
              "rule mm / q0* mm: index..little tip error with the true wrist and exact cues, by the "
              "tracker's abduction rule / with the true abduction (what limits vis mm); filt mm: vis mm "
-             "with the filter over the abduction families in time (handposture.finger_filter)",
+             "with the filter over the abduction families in time (handposture.finger_filter); 1σ %: visible "
+             "tips within their stated along-sight sigma (honest: 50-80 %)",
 ]
     rows = format_rows(results, cols, 20)
     rows[0] = f"{'sequence':<20}" + rows[0][20:]

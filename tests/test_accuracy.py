@@ -33,3 +33,18 @@ def test_tip_error_splits_into_depth_and_lateral(data_dir):
     assert acc["visible_tip_lateral_mm_median"] == pytest.approx(3.0, abs=1e-6)
     lost = [replace(f, ok=False, reason="test") for f in truth]
     assert track_accuracy(lost, truth)["ok_rate_palm_visible"] == 0.0
+
+
+def test_share_of_tips_within_their_stated_sigma(model):
+    """Tips 4 mm off along their lines of sight: all within a stated 5 mm, none within 3 mm."""
+    from handposture.render import render_kind
+
+    truth = [tr for _, tr in render_kind("pinch", 6, seed=2, model=model)]
+    for sigma_mm, expected in ((5.0, 1.0), (3.0, 0.0)):
+        moved = []
+        for f in truth:
+            pts = f.points_camera_m.copy()
+            pts[:, 3] *= 1.0 + 0.004 / np.linalg.norm(pts[:, 3], axis=1, keepdims=True)
+            moved.append(replace(f, points_camera_m=pts, tip_sigma_m=np.full((5, 2), sigma_mm / 1000)))
+        assert track_accuracy(moved, truth)["visible_tip_within_1sigma"] == pytest.approx(expected)
+    assert track_accuracy(truth, truth)["visible_tip_within_1sigma"] is None  # no sigma stated

@@ -104,3 +104,28 @@ def test_a_track_that_is_not_utf8_is_a_track_error(tmp_path, data_dir):
     path.write_bytes(bytes(range(128, 256)) * 8)
     with pytest.raises(TrackFileError, match=r"binary.jsonl:1: not UTF-8"):
         load_track(path)
+
+
+def test_tip_sigma_round_trips_and_is_checked(model, tmp_path):
+    """The optional per-tip uncertainty (along, across the line of sight) survives the JSON round trip
+    and a non-finite value is refused with its field named."""
+    import json
+
+    import numpy as np
+
+    from handposture.posture import HandPosture, WristPose
+    from handposture.track import TrackFileError, TrackFrame, load_track
+
+    sigma = np.column_stack([np.linspace(0.002, 0.03, 5), np.full(5, 0.0004)])
+    frame = TrackFrame(frame=0, time_s=0.0, ok=True,
+                       posture=HandPosture(WristPose(np.eye(3), [0.0, 0.0, 0.5]), model.rest_rad),
+                       tip_sigma_m=sigma)
+    obj = frame.to_json(model)
+    assert obj["tip_sigma_m"]["thumb"] == sigma[0].tolist()
+    path = tmp_path / "t.jsonl"
+    path.write_text(json.dumps(obj) + "\n")
+    assert np.array_equal(load_track(path)[0].tip_sigma_m, sigma)
+    obj["tip_sigma_m"]["index"] = [float("nan"), 0.001]
+    path.write_text(json.dumps(obj) + "\n")
+    with pytest.raises(TrackFileError, match="tip_sigma_m.index"):
+        load_track(path)
