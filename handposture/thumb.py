@@ -32,6 +32,9 @@ import numpy as np
 from .ik import REACH_TOL_M, thumb_ik
 from .model import FingerModel, HandModel
 
+#: Samples of the line of sight for the thumb tip's depth spread (ThumbSolver.depth_spread).
+SPREAD_SAMPLES = 13
+
 
 def _thumb_tip(d, q0: float, q1: float, q2: float):
     """Thumb tip in the hand frame and its Jacobian columns, plain floats (``q3 = q2``)."""
@@ -160,11 +163,14 @@ class ThumbSolver:
         lam = float(n @ (O - o)) / nd if abs(nd) > 1e-9 else math.nan
         return o, d, (lam if math.isfinite(lam) and lam > 0 else None)
 
-    def _along_line_of_sight(self, o: np.ndarray, d: np.ndarray, lam: float | None, pred: np.ndarray):
-        """The line of sight sampled over ``±search_m`` around ``lam`` (or, when it runs along the
-        plane, around the wrist's depth) and :func:`handposture.ik.thumb_ik` of every sample."""
+    def _along_line_of_sight(self, o: np.ndarray, d: np.ndarray, lam: float | None, pred: np.ndarray,
+                             samples: int | None = None):
+        """The line of sight sampled (``samples``, default :attr:`samples`) over ``±search_m`` around
+        ``lam`` (or, when it runs along the plane, around the wrist's depth) and
+        :func:`handposture.ik.thumb_ik` of every sample."""
         centre = float(d @ (-o)) if lam is None else lam
-        lams = centre + np.linspace(-self.search_m, self.search_m, self.samples)
+        n = self.samples if samples is None else samples
+        lams = centre + np.linspace(-self.search_m, self.search_m, n)
         lams = lams[lams > 0]
         return lams, thumb_ik(self.finger, o[None, :] + lams[:, None] * d[None, :], pred)
 
@@ -214,7 +220,7 @@ class ThumbSolver:
         R, t = np.asarray(rotation, float), np.asarray(translation_m, float)
         pred = self.finger.rest_rad if predicted_rad is None else np.asarray(predicted_rad, float)
         o, d, lam = self._plane_crossing(R, t, ray_camera, pred)
-        lams, res = self._along_line_of_sight(o, d, lam, pred)
+        lams, res = self._along_line_of_sight(o, d, lam, pred, samples=SPREAD_SAMPLES)
         return weighted_spread(lams, res.reachable, np.zeros(len(lams)))
 
 

@@ -47,14 +47,13 @@ OCCLUSION_MARGIN_PTS = 3
 
 def _away_from_occlusion(free: np.ndarray, margin: int) -> np.ndarray:
     """``free`` (a closed outline's flags) with ``margin`` points on each side of every non-free
-    point cleared as well."""
+    point cleared as well (a circular dilation of the non-free points by ``margin``)."""
     if margin <= 0 or free.all() or not free.any():
         return free
-    blocked = ~free
-    out = free.copy()
-    for shift in range(1, margin + 1):
-        out &= ~np.roll(blocked, shift) & ~np.roll(blocked, -shift)
-    return out
+    blocked = (~free).astype(np.int32)
+    padded = np.concatenate([blocked[-margin:], blocked, blocked[:margin]])
+    near = np.convolve(padded, np.ones(2 * margin + 1, np.int32), mode="valid")
+    return free & (near == 0)
 
 
 def fit_circle(points: np.ndarray) -> tuple[np.ndarray, float] | None:
@@ -95,14 +94,16 @@ def subpixel_edges(points: np.ndarray, normals: np.ndarray, saturation: np.ndarr
                      borderMode=cv2.BORDER_REPLICATE)  # (n, 5)
     inner, outer = prof[:, 0], prof[:, -1]
     level = 0.5 * (inner + outer)
+    # The first step j with p_j >= level > p_{j+1}, crossed by linear interpolation.
+    crosses = (prof[:, :-1] >= level[:, None]) & (prof[:, 1:] < level[:, None])
+    has = crosses.any(axis=1) & (inner - outer > 20.0)
+    j = np.argmax(crosses, axis=1)
+    rows = np.arange(len(points))
+    p0, p1 = prof[rows, j], prof[rows, j + 1]
+    with np.errstate(divide="ignore", invalid="ignore"):
+        step = t[j] + (p0 - level) / (p0 - p1)
     out = points.copy()
-    contrast = inner - outer
-    for i in np.nonzero(contrast > 20.0)[0]:
-        p = prof[i]
-        for j in range(4):
-            if p[j] >= level[i] > p[j + 1]:
-                out[i] = points[i] + (t[j] + (p[j] - level[i]) / (p[j] - p[j + 1])) * normals[i]
-                break
+    out[has] = points[has] + step[has, None] * normals[has]
     return out
 
 
