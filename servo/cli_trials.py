@@ -26,6 +26,9 @@ DEFAULT_RESULTS = "handservo-trials.jsonl"
 
 def add_trial_options(p) -> None:
     """Options shared by ``trials`` and ``compare``."""
+    p.add_argument("--random-imperfections", action="store_true",
+                   help="draw each trial's robot camera imperfections (noise up to 1 px, up to 10 %% "
+                        "drops, up to 40 ms latency, depth error within 20 %%)")
     p.add_argument("--features", default="2,3,4", help="comma-separated gripper point sets (default 2,3,4)")
     p.add_argument("--workers", type=int, default=1, help="local worker processes (default 1)")
     p.add_argument("--scheduler", default=None, metavar="ADDRESS",
@@ -51,6 +54,7 @@ def trial_config(args) -> TrialConfig:
     if args.n < 1:
         raise UsageError(f"--n must be at least 1, got {args.n}")
     cfg = TrialConfig(robot=args.robot, feature_sets=features, controller=args.controller,
+                      random_imperfections=args.random_imperfections,
                       solver=args.solver, setup_path=args.setup, vision=args.vision)
     # Fail fast, before any worker starts, on a bad robot, point set, solver or setup file.
     arm = load_arm(cfg.robot)

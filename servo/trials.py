@@ -114,6 +114,7 @@ class TrialConfig:
     fingertip_beyond_tcp_m: float = 0.01
     open_margin_m: float = 0.03
     table_limit: bool = True
+    random_imperfections: bool = False
     setup_path: str | None = None
     render_options: RenderOptions = field(default_factory=RenderOptions)
     glove_camera: PinholeCamera = field(default_factory=default_glove_camera)
@@ -335,8 +336,24 @@ def trial_grasp(seed: int, config: TrialConfig) -> tuple[np.random.Generator, Bo
     return rng, obj, G, open_aperture
 
 
+#: Ranges the robot camera's imperfections are drawn from with ``random_imperfections``: feature noise
+#: (px), frame drops (probability), latency (s: up to 2 frames at 50 Hz), relative depth error.
+IMPERFECTION_RANGES = {"noise_px": (0.0, 1.0), "drop_probability": (0.0, 0.10), "latency_s": (0.0, 0.04),
+                       "depth_error": (-0.2, 0.2)}
+
+
+def with_random_imperfections(seed: int, config: TrialConfig) -> TrialConfig:
+    """``config`` with the robot camera's imperfections drawn for trial ``seed`` from
+    :data:`IMPERFECTION_RANGES` (uniformly, a generator of its own so the trial is otherwise unchanged)."""
+    rng = np.random.default_rng([int(seed), 140])
+    return replace(config, random_imperfections=False,
+                   **{k: float(rng.uniform(lo, hi)) for k, (lo, hi) in IMPERFECTION_RANGES.items()})
+
+
 def run_trial_record(seed: int, config: TrialConfig) -> list[TrialRecord]:
     """Run trial ``seed`` for every feature set of ``config``, keeping everything (:class:`TrialRecord`)."""
+    if config.random_imperfections:
+        config = with_random_imperfections(seed, config)
     model, arm, scene = _model(), _arm(config.robot), _scene(config.robot)
     setup = _setup(config.setup_path)
     rng, obj, G, open_aperture = trial_grasp(seed, config)

@@ -142,3 +142,16 @@ def test_report_counts_each_failed_criterion_and_keeps_the_numbers(tmp_path):
     reasons = [t["reason"] for t in json.loads((tmp_path / "report.json").read_text())["trials"]]
     assert reasons[0] == "closing axis 34.3 deg off (limit 10)" and "error_histograms.png" in report["plots"]
     assert "2 x closing axis # deg off (limit #)" in (tmp_path / "report.md").read_text()
+
+
+def test_random_imperfections_are_drawn_per_seed_within_their_ranges():
+    from servo.trials import IMPERFECTION_RANGES, TrialConfig, with_random_imperfections
+
+    base = TrialConfig(random_imperfections=True)
+    drawn = [with_random_imperfections(seed, base) for seed in range(200)]
+    for key, (lo, hi) in IMPERFECTION_RANGES.items():
+        values = np.array([getattr(c, key) for c in drawn])
+        assert np.all((values >= lo) & (values <= hi))
+        assert values.max() - values.min() > 0.8 * (hi - lo)  # the range is covered
+    assert with_random_imperfections(7, base) == with_random_imperfections(7, base)
+    assert not drawn[0].random_imperfections and drawn[0].render_options == base.render_options
