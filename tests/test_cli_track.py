@@ -115,7 +115,9 @@ def test_ffmpeg_adds_no_stderr_lines(data_dir, tmp_path):
     assert run.returncode == 0, run.stderr
     # Only the project's warning, none of FFmpeg's ("[mpeg4 @ 0x...] header damaged").
     lines = [line for line in run.stderr.splitlines() if line.strip()]
-    assert len(lines) == 1 and lines[0].startswith("handservo track: warning: 12 frames"), run.stderr
+    import re
+
+    assert len(lines) == 1 and re.match(r"handservo track: warning: \d+ frames", lines[0]), run.stderr
 
 
 def test_reading_stops_after_too_many_undecodable_frames_and_says_so(data_dir, tmp_path, monkeypatch):

@@ -44,14 +44,14 @@ def test_touching_palm_dots_are_split(model):
         assert err.max() < 0.3
 
 
-def test_no_lock_in_on_the_wrong_first_frame_pose(data_dir):
+def test_no_lock_in_on_the_wrong_first_frame_pose(shared_data_dir):
     """sample_open_close: from the first frame on, the right labelling and mirror solution.
 
     There one tip cue is wrong on the first frame (a highlight on the index tip taken for the
     little tip), which used to outvote the other fingers and lock the tracker onto a pose 120
     degrees off for the whole sequence.
     """
-    folder = data_dir / "sample_open_close"
+    folder = shared_data_dir / "sample_open_close"
     camera = load_calibration(folder / "calibration.yaml")
     model = load_hand_model(folder / "hand.toml")
     truths = list(read_track(folder / "truth.jsonl"))[:12]
