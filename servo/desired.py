@@ -173,7 +173,7 @@ def hand_grasp(frame: TrackFrame) -> HandGrasp | None:
 
 
 def smooth_hand_grasps(times_s: np.ndarray, grasps: Sequence[HandGrasp | None],
-                       sigma_s: float) -> list[HandGrasp | None]:
+                       sigma_s: float, axis_sigma_s: float | None = None) -> list[HandGrasp | None]:
     """Smooth the hand-frame grasp geometry over time (the wrist pose is kept as tracked).
 
     The tracker's wrist pose is accurate, but each fingertip comes from one image cue whose depth
@@ -182,7 +182,11 @@ def smooth_hand_grasps(times_s: np.ndarray, grasps: Sequence[HandGrasp | None],
     neighbouring tracked frames (standard deviation ``sigma_s``, cut at 4 sigma; frames with an
     inferred tip count :data:`OCCLUDED_WEIGHT`):
     ``x_i = sum_j w_j g(t_i - t_j) x_j / sum_j w_j g(t_i - t_j)``.
-    ``sigma_s = 0`` returns the input.
+    With ``axis_sigma_s`` the direction of the thumb-index gap (the closing axis) is averaged over
+    that longer window instead, the gap keeping the length of the ``sigma_s`` average: the fingers
+    hold a pinch's direction while the wrist moves, and each new viewpoint errs along another line
+    of sight, so a longer average cancels more of the depth error, while the aperture still follows
+    the pinch closely. ``sigma_s = 0`` returns the input.
     """
     if sigma_s <= 0:
         return list(grasps)
@@ -191,18 +195,33 @@ def smooth_hand_grasps(times_s: np.ndarray, grasps: Sequence[HandGrasp | None],
         return list(grasps)
     t = np.asarray(times_s, dtype=float)[idx]
     w0 = np.array([grasps[i].weight for i in idx])
-    pts = np.array([grasps[i].point_hand_m for i in idx])
-    gaps = np.array([grasps[i].gap_hand_m for i in idx])
-    # The kernel is cut at 4 sigma (weights below e^-8 of the centre's), so a long track costs
-    # O(N w) for a window of w frames, not an N x N matrix.
-    lo = np.searchsorted(t, t - 4 * sigma_s, side="left")
-    hi = np.searchsorted(t, t + 4 * sigma_s, side="right")
+    pts = _windowed_means(t, w0, np.array([grasps[i].point_hand_m for i in idx]), sigma_s)
+    raw_gaps = np.array([grasps[i].gap_hand_m for i in idx])
+    gaps = _windowed_means(t, w0, raw_gaps, sigma_s)
+    if axis_sigma_s is not None and axis_sigma_s > sigma_s:
+        axes = _windowed_means(t, w0, raw_gaps, axis_sigma_s)
+        norm = np.linalg.norm(axes, axis=1, keepdims=True)
+        gaps = np.where(norm > 1e-9, axes / np.maximum(norm, 1e-12), 0.0) * np.linalg.norm(gaps, axis=1,
+                                                                                          keepdims=True)
     out = list(grasps)
     for k, i in enumerate(idx):
-        w = w0[lo[k]:hi[k]] * np.exp(-0.5 * ((t[lo[k]:hi[k]] - t[k]) / sigma_s) ** 2)
-        w /= w.sum()
         g = grasps[i]
-        out[i] = HandGrasp(g.rotation, g.translation_m, w @ pts[lo[k]:hi[k]], w @ gaps[lo[k]:hi[k]], g.weight)
+        out[i] = HandGrasp(g.rotation, g.translation_m, pts[k], gaps[k], g.weight)
+    return out
+
+
+def _windowed_means(t: np.ndarray, w0: np.ndarray, values: np.ndarray, sigma_s: float) -> np.ndarray:
+    """Gaussian-weighted means (N, d) of ``values`` (N, d) at times ``t`` with weights ``w0``.
+
+    The kernel is cut at 4 sigma (weights below e^-8 of the centre's), so a long track costs
+    O(N w) for a window of w frames, not an N x N matrix.
+    """
+    lo = np.searchsorted(t, t - 4 * sigma_s, side="left")
+    hi = np.searchsorted(t, t + 4 * sigma_s, side="right")
+    out = np.empty_like(values)
+    for k in range(len(t)):
+        w = w0[lo[k]:hi[k]] * np.exp(-0.5 * ((t[lo[k]:hi[k]] - t[k]) / sigma_s) ** 2)
+        out[k] = (w / w.sum()) @ values[lo[k]:hi[k]]
     return out
 
 
@@ -399,7 +418,7 @@ def desired_from_track(frames: Sequence[TrackFrame], model: HandModel, setup: Se
         check_track_timing(times, frame_numbers=[f.frame for f in frames])
     mapping = setup.transform_handcam_to_robot(hand_camera)
     grasps = hold_closing_axis([hand_grasp(f) for f in frames], setup.axis_min_gap_m)
-    grasps = smooth_hand_grasps(times, grasps, setup.hand_smoothing_s)
+    grasps = smooth_hand_grasps(times, grasps, setup.hand_smoothing_s, setup.axis_smoothing_s)
     samples = [None if g is None else grasp_sample_from_hand(g, model, setup, mapping, aperture_range_m)
                for g in grasps]
     good = [i for i, s in enumerate(samples) if s is not None]

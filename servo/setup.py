@@ -69,6 +69,9 @@ class ServoSetup:
     axis_min_gap_m:
         Below this distance between the thumb and index tip centres the closing axis is held
         (:func:`servo.desired.hold_closing_axis`); 0 for never.
+    axis_smoothing_s:
+        Standard deviation (seconds) of the longer average of the closing axis' direction
+        (:func:`servo.desired.smooth_hand_grasps`); at most ``hand_smoothing_s`` for none.
     """
 
     transform_handcam_to_operator: np.ndarray
@@ -81,6 +84,7 @@ class ServoSetup:
     aperture_margin_m: float
     hand_smoothing_s: float = 0.0
     axis_min_gap_m: float = 0.0
+    axis_smoothing_s: float = 0.0
 
     def __post_init__(self):
         for name, shape in (("transform_handcam_to_operator", (4, 4)), ("rotation", (3, 3)),
@@ -163,6 +167,7 @@ def setup_from_dict(data: dict, path: str = "<setup>") -> ServoSetup:
         aperture_margin_m=_number(desired, "aperture_margin_m", "desired.aperture_margin_m", path),
         hand_smoothing_s=_number(desired, "hand_smoothing_s", "desired.hand_smoothing_s", path, nonneg=True),
         axis_min_gap_m=_number(desired, "axis_min_gap_m", "desired.axis_min_gap_m", path, nonneg=True),
+        axis_smoothing_s=_number(desired, "axis_smoothing_s", "desired.axis_smoothing_s", path, nonneg=True),
     )
 
 

@@ -244,3 +244,29 @@ def test_sample_in_chunks_equals_sample_at_once(model, monkeypatch):
     np.testing.assert_array_equal(T_chunks, T_all)
     np.testing.assert_array_equal(ap_chunks, ap_all)
     assert np.all(T_all[:, 3] == [0, 0, 0, 1])
+
+
+def test_the_closing_axis_is_averaged_over_the_longer_window_and_the_aperture_is_not():
+    """Gap directions scattered about a fixed axis, the gap closing from 8 to 4 cm over 2 s: with
+    axis_sigma_s the direction's error shrinks while the length still follows the closing."""
+    from servo.desired import HandGrasp, smooth_hand_grasps
+
+    rng = np.random.default_rng(3)
+    times = np.arange(90) / 30.0
+    axis = np.array([0.0, 0.3, 1.0]) / np.linalg.norm([0.0, 0.3, 1.0])
+    lengths = np.interp(times, [0.0, 1.0, 2.0, 3.0], [0.08, 0.08, 0.04, 0.04])
+    grasps = []
+    for L in lengths:
+        d = axis + rng.normal(0.0, 0.15, 3)
+        grasps.append(HandGrasp(np.eye(3), np.zeros(3), np.zeros(3), L * d / np.linalg.norm(d), 1.0))
+
+    def angles(gs):
+        u = np.array([g.gap_hand_m / np.linalg.norm(g.gap_hand_m) for g in gs])
+        return np.degrees(np.arccos(np.clip(u @ axis, -1, 1)))
+
+    short = smooth_hand_grasps(times, grasps, 0.15)
+    long = smooth_hand_grasps(times, grasps, 0.15, axis_sigma_s=1.0)
+    assert np.median(angles(long)) < 0.5 * np.median(angles(short))
+    np.testing.assert_allclose([np.linalg.norm(g.gap_hand_m) for g in long],
+                               [np.linalg.norm(g.gap_hand_m) for g in short], rtol=1e-12)
+    assert np.linalg.norm(long[80].gap_hand_m) < 0.045 < 0.075 < np.linalg.norm(long[10].gap_hand_m)
