@@ -57,18 +57,29 @@ def _temp_prefix(name: str) -> str:
 
 @contextlib.contextmanager
 def signals_deferred() -> Iterator[None]:
-    """Hold SIGINT and SIGTERM back for the block (main thread, POSIX): a temporary created inside it
-    is known to the cleanup that follows before the signal's exception can be raised. Signals that
-    arrived meanwhile are delivered when the block ends."""
-    if not hasattr(signal, "pthread_sigmask") or threading.current_thread() is not threading.main_thread():
+    """Hold SIGINT and SIGTERM back for the block (in the main thread): their handlers are swapped
+    for a recorder, and a signal that arrived meanwhile is handed to its own handler when the block
+    ends. A temporary created inside the block is then known to the cleanup that follows before the
+    signal's exception can be raised. (Blocking the signal with ``pthread_sigmask`` is not enough: the
+    kernel hands a process-wide signal to any thread that does not block it, and Python runs its
+    handler in the main thread all the same.)"""
+    if threading.current_thread() is not threading.main_thread():
         yield
         return
-    held = {signal.SIGINT, signal.SIGTERM}
-    previous = signal.pthread_sigmask(signal.SIG_BLOCK, held)
+    caught: list[int] = []
+    held = (signal.SIGINT, signal.SIGTERM)
+    previous = {s: signal.signal(s, lambda signum, frame: caught.append(signum)) for s in held}
     try:
         yield
     finally:
-        signal.pthread_sigmask(signal.SIG_SETMASK, previous)
+        for s, handler in previous.items():
+            signal.signal(s, handler)
+        for s in dict.fromkeys(caught):
+            handler = previous[s]
+            if callable(handler):
+                handler(s, None)
+            elif handler == signal.SIG_DFL:
+                os.kill(os.getpid(), s)
 
 
 def make_temp_folder(target: str | os.PathLike) -> Path:
@@ -112,21 +123,26 @@ def atomic_path(path: str | os.PathLike, suffix: str | None = None) -> Iterator[
         raise FileNotFoundError(f"cannot write {path}: folder {folder} does not exist; create it first")
     if suffix is None:
         suffix = path.suffix if len(path.suffix) <= TEMP_SUFFIX_CHARS else ""
-    with signals_deferred():  # a signal between creating and the try below would leave it behind
-        fd, tmp = tempfile.mkstemp(prefix=_temp_prefix(path.name), suffix=f".tmp{suffix}", dir=folder)
-        os.close(fd)
-        tmp_path = Path(tmp)
+    tmp_path = None
     try:
+        # Created with signals held back and inside the try: a signal delivered as they are let
+        # through again finds the file known to the cleanup below.
+        with signals_deferred():
+            fd, tmp = tempfile.mkstemp(prefix=_temp_prefix(path.name), suffix=f".tmp{suffix}", dir=folder)
+            os.close(fd)
+            tmp_path = Path(tmp)
         yield tmp_path
         os.chmod(tmp_path, _final_mode(path))
         os.replace(tmp_path, path)
     except OSError as exc:
-        _remove(tmp_path)
-        if exc.filename is not None and str(exc.filename) == str(tmp_path):
-            exc.filename = str(path)  # the user knows the target, not our temporary name
+        if tmp_path is not None:
+            _remove(tmp_path)
+            if exc.filename is not None and str(exc.filename) == str(tmp_path):
+                exc.filename = str(path)  # the user knows the target, not our temporary name
         raise
     except BaseException:
-        _remove(tmp_path)
+        if tmp_path is not None:
+            _remove(tmp_path)
         raise
 
 
@@ -190,11 +206,13 @@ def atomic_folder(target: str | os.PathLike, marker: str | None = None) -> Itera
     if target.is_dir() and any(target.iterdir()) and marker and not (target / marker).exists():
         raise FileExistsError(f"{target} holds other files (no {marker}); it would be replaced as a whole: "
                               "choose a new or empty folder")
-    with signals_deferred():  # a signal between creating and the try below would leave it behind
-        tmp = make_temp_folder(target)
+    tmp = None
     try:
+        with signals_deferred():  # see atomic_path: created inside the try, signals held back
+            tmp = make_temp_folder(target)
         yield tmp
         replace_folder(tmp, target)
     finally:
-        with signals_deferred():
-            shutil.rmtree(tmp, ignore_errors=True)
+        if tmp is not None:
+            with signals_deferred():
+                shutil.rmtree(tmp, ignore_errors=True)

@@ -105,10 +105,11 @@ def write_sequence_folder(out_dir: str | os.PathLike, frames: Iterable[tuple[np.
         If the folder cannot be written, a frame does not match the camera size, or no frame comes.
     """
     out = check_output_folder(out_dir, overwrite)
-    with signals_deferred():  # created and known to the cleanup below before a signal can strike
-        tmp = make_temp_folder(out)
+    tmp = None
     writer = None
     try:
+        with signals_deferred():  # created inside the try, signals held back (see handposture.atomic)
+            tmp = make_temp_folder(out)
         (tmp / FRAMES_DIR).mkdir()
         count = 0
         size = camera.image_size
@@ -140,8 +141,9 @@ def write_sequence_folder(out_dir: str | os.PathLike, frames: Iterable[tuple[np.
     except BaseException as exc:
         if writer is not None:
             writer.release()
-        shutil.rmtree(tmp, ignore_errors=True)
-        if isinstance(exc, OSError):
+        if tmp is not None:
+            shutil.rmtree(tmp, ignore_errors=True)
+        if isinstance(exc, OSError) and tmp is not None:
             _name_final_paths(exc, tmp, out)
         raise
     return WrittenSequence(out, count, out / FRAMES_DIR, out / VIDEO_NAME, out / CALIBRATION_NAME,

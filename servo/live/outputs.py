@@ -53,9 +53,10 @@ def write_outputs(result: LiveResult, out: str | os.PathLike, model: HandModel, 
     from ..viewer.log_file import ServoPlayback, save_playback
 
     out = check_out_folder(out)
-    with signals_deferred():  # created and known to the cleanup below before a signal can strike
-        tmp = make_temp_folder(out)
+    tmp = None
     try:
+        with signals_deferred():  # created inside the try, signals held back (see handposture.atomic)
+            tmp = make_temp_folder(out)
         with TrackWriter(tmp / TRACK_NAME, model) as writer:
             for frame in result.frames:
                 writer.write(frame)
@@ -65,7 +66,8 @@ def write_outputs(result: LiveResult, out: str | os.PathLike, model: HandModel, 
             json.dump(json_safe(summary), handle, indent=1, allow_nan=False)
         replace_folder(tmp, out)
     except BaseException:
-        shutil.rmtree(tmp, ignore_errors=True)
+        if tmp is not None:
+            shutil.rmtree(tmp, ignore_errors=True)
         raise
     return out
 
