@@ -89,6 +89,12 @@ class CueColors:
         """``V_d - V_g``: how much brighter the dots are than the glove."""
         return self.dot_value - self.glove_value
 
+    @property
+    def dark_value(self) -> float:
+        """``V_g + 0.35 c``: at or below this brightness a pixel is glove (an occluding finger, the
+        dark phalanx a tip is attached to)."""
+        return self.glove_value + 0.35 * self.dot_contrast
+
 
 def tip_ranges(hue: np.ndarray, tolerance: np.ndarray, min_saturation: np.ndarray,
                min_value: float) -> tuple:

@@ -534,10 +534,9 @@ class CueDetector:
         lu, lv = float(blob.uv[0]) - origin[0], float(blob.uv[1]) - origin[1]
         x0, y0 = max(0, int(lu) - half), max(0, int(lv) - half)
         x1, y1 = min(mask.shape[1], int(lu) + half + 1), min(mask.shape[0], int(lv) + half + 1)
-        c = self.colors
         patch = hsv[y0:y1, x0:x1]
         fit = unoccluded_circle(np.ascontiguousarray(mask[y0:y1, x0:x1]), np.ascontiguousarray(patch[..., 2]),
-                                c.glove_value + 0.35 * c.dot_contrast, np.array([lu - x0, lv - y0]), r,
+                                self.colors.dark_value, np.array([lu - x0, lv - y0]), r,
                                 saturation=np.ascontiguousarray(patch[..., 1]))
         if fit is None or blob.area >= WHOLE_DISK_FRACTION * math.pi * fit[1] ** 2:
             return blob  # no arc to fit, or the disk is nearly whole: its centroid is the better centre
@@ -577,8 +576,11 @@ class CueDetector:
         # as weak candidates.
         weak = predicted is None if weak is None else weak
         floors = (0.0, WEAK_RING_SCORE) if weak else (0.0,)
+        masks: dict = {}  # a level's mask serves every floor
         for floor, level in itertools.product(floors, WHITE_CONTRAST_LEVELS):
-            blobs = self._blobs(self._white_mask(hsv, radius, level), origin, predicted, radius, win,
+            if level not in masks:
+                masks[level] = self._white_mask(hsv, radius, level)
+            blobs = self._blobs(masks[level], origin, predicted, radius, win,
                                 hsv=hsv, white=True, max_blobs=max(max_blobs, 8), ring_floor=floor)
             if len(blobs) >= wanted:
                 break

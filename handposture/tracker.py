@@ -49,6 +49,7 @@ REACQUIRE_FRAMES = 3
 CUE_SIGMA_PX = 0.5
 UNSEEN_SIGMA_M = 0.03
 
+
 class HandPointsFK:
     """Forward kinematics of all five fingers and the markers, on plain floats.
 
@@ -142,7 +143,7 @@ class HandTracker:
         Choose index..little's abduction by the filter over their families in time
         (:mod:`handposture.finger_filter`) instead of the paper's rule with the prediction term.
         Off by default: on the bench it made the visible tips worse (see the tracking section's
-        ``filter mm`` column).
+        ``filt mm`` column).
     """
 
     def __init__(self, model: HandModel, camera: PinholeCamera, smoothing: bool = True,
@@ -277,13 +278,20 @@ class HandTracker:
         """``log L`` (4, K) of each candidate's tip-to-J2 image direction against the observed ones."""
         out = np.zeros(cand.shape[:2])
         for i in np.nonzero(np.isfinite(directions) & seen)[0]:
-            pts = finger_points_hand(self.model.fingers[1 + i], np.nan_to_num(cand[i]))[:, 2:] @ R.T + t
-            if np.any(pts[..., 2] <= 0.01):
-                continue
-            uv = self.camera.project(pts.reshape(-1, 3)).reshape(-1, 2, 2)  # (K, [J2, M], 2)
-            d = uv[:, 0] - uv[:, 1]
-            out[i] = direction_log_likelihood(np.arctan2(d[:, 1], d[:, 0]), float(directions[i]))
+            out[i] = self._direction_loglik(1 + i, np.nan_to_num(cand[i]), R, t, float(directions[i]))
         return out
+
+    def _direction_loglik(self, finger: int, q: np.ndarray, R: np.ndarray, t: np.ndarray,
+                          direction: float) -> np.ndarray:
+        """``log L`` (K,) of candidate angles ``q`` (K, 3) of ``finger``: the image direction from
+        its projected tip M to its projected distal joint J2 against ``direction``; zeros when a
+        candidate's points are behind the camera."""
+        pts = finger_points_hand(self.model.fingers[finger], q)[:, 2:] @ R.T + t
+        if np.any(pts[..., 2] <= 0.01):
+            return np.zeros(len(q))
+        uv = self.camera.project(pts.reshape(-1, 3)).reshape(-1, 2, 2)  # (K, [J2, M], 2)
+        d = uv[:, 0] - uv[:, 1]
+        return direction_log_likelihood(np.arctan2(d[:, 1], d[:, 0]), direction)
 
     def _fit_thumb(self, image_bgr, cues: CueSet, cue_pred, R, t, ray, q_pred):
         """The thumb (:class:`ThumbSolver`): along its line of sight by the attachment direction when
@@ -293,22 +301,14 @@ class HandTracker:
         if not math.isfinite(direction):
             fit = self.thumb.fit(R, t, ray, q_pred)
             return replace(fit, depth_sigma_m=self.thumb.depth_spread(R, t, ray, q_pred))
-        finger = self.model.fingers[0]
-
-        def score(q: np.ndarray) -> np.ndarray:
-            pts = finger_points_hand(finger, q)[:, 2:] @ R.T + t
-            uv = self.camera.project(pts.reshape(-1, 3)).reshape(-1, 2, 2)
-            d = uv[:, 0] - uv[:, 1]
-            return direction_log_likelihood(np.arctan2(d[:, 1], d[:, 0]), direction)
-
-        return self.thumb.fit_scored(R, t, ray, score, q_pred)
+        return self.thumb.fit_scored(R, t, ray, lambda q: self._direction_loglik(0, q, R, t, direction),
+                                     q_pred)
 
     def _attachment_directions(self, image_bgr: np.ndarray, cues: CueSet,
                                cue_pred: CuePrediction | None, fingers=(1, 2, 3, 4)) -> np.ndarray:
         """Observed attachment directions of ``fingers`` (NaN where not measurable)."""
         out = np.full(len(fingers), np.nan)
-        c = self.cues.detector.colors
-        dark = c.glove_value + 0.35 * c.dot_contrast
+        dark = self.cues.detector.colors.dark_value
         ratio = self.model.phalanx_radius_m / self.model.tip_radius_m
         for i, f in enumerate(fingers):
             k = 3 + f  # cue index of finger f
