@@ -195,11 +195,11 @@ def smooth_hand_grasps(times_s: np.ndarray, grasps: Sequence[HandGrasp | None],
         return list(grasps)
     t = np.asarray(times_s, dtype=float)[idx]
     w0 = np.array([grasps[i].weight for i in idx])
-    pts = _windowed_means(t, w0, np.array([grasps[i].point_hand_m for i in idx]), sigma_s)
     raw_gaps = np.array([grasps[i].gap_hand_m for i in idx])
-    gaps = _windowed_means(t, w0, raw_gaps, sigma_s)
+    # Points and gaps share the short window's kernel: one pass over both.
+    pts, gaps = _windowed_means(t, w0, (np.array([grasps[i].point_hand_m for i in idx]), raw_gaps), sigma_s)
     if axis_sigma_s is not None and axis_sigma_s > sigma_s:
-        axes = _windowed_means(t, w0, raw_gaps, axis_sigma_s)
+        (axes,) = _windowed_means(t, w0, (raw_gaps,), axis_sigma_s)
         norm = np.linalg.norm(axes, axis=1, keepdims=True)
         gaps = np.where(norm > 1e-9, axes / np.maximum(norm, 1e-12), 0.0) * np.linalg.norm(gaps, axis=1,
                                                                                           keepdims=True)
@@ -210,19 +210,23 @@ def smooth_hand_grasps(times_s: np.ndarray, grasps: Sequence[HandGrasp | None],
     return out
 
 
-def _windowed_means(t: np.ndarray, w0: np.ndarray, values: np.ndarray, sigma_s: float) -> np.ndarray:
-    """Gaussian-weighted means (N, d) of ``values`` (N, d) at times ``t`` with weights ``w0``.
+def _windowed_means(t: np.ndarray, w0: np.ndarray, arrays: tuple[np.ndarray, ...],
+                    sigma_s: float) -> list[np.ndarray]:
+    """Gaussian-weighted means of each of ``arrays`` (each (N, d)) at times ``t`` with weights ``w0``,
+    the kernel computed once for all of them.
 
     The kernel is cut at 4 sigma (weights below e^-8 of the centre's), so a long track costs
     O(N w) for a window of w frames, not an N x N matrix.
     """
     lo = np.searchsorted(t, t - 4 * sigma_s, side="left")
     hi = np.searchsorted(t, t + 4 * sigma_s, side="right")
-    out = np.empty_like(values)
+    outs = [np.empty_like(a) for a in arrays]
     for k in range(len(t)):
         w = w0[lo[k]:hi[k]] * np.exp(-0.5 * ((t[lo[k]:hi[k]] - t[k]) / sigma_s) ** 2)
-        out[k] = (w / w.sum()) @ values[lo[k]:hi[k]]
-    return out
+        w /= w.sum()
+        for a, out in zip(arrays, outs, strict=True):
+            out[k] = w @ a[lo[k]:hi[k]]
+    return outs
 
 
 def hold_closing_axis(grasps: Sequence[HandGrasp | None], min_gap_m: float) -> list[HandGrasp | None]:
