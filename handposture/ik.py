@@ -336,13 +336,15 @@ def thumb_ik_solutions(finger: FingerModel, tip_hand_m: np.ndarray) -> tuple[np.
 
 
 def thumb_ik(finger: FingerModel, tip_hand_m: np.ndarray, q_hint_rad: np.ndarray | None = None,
-             refine_iterations: int = 30) -> IKResult:
+             refine_iterations: int = 30, project_unreachable: bool = True) -> IKResult:
     """Thumb inverse kinematics (closed form, ``q3 = q2``) from tips in the hand frame (..., 3).
 
     Among the closed-form solutions (:func:`thumb_ik_solutions`) that reproduce the tip and lie
     within the limits, the one nearest ``q_hint_rad`` (default: the rest posture) is returned. When
     none does, the nearest reachable configuration is found by a box-projected Gauss-Newton descent
-    started from the best clipped solution, and reported as unreachable with its distance.
+    started from the best clipped solution, and reported as unreachable with its distance; with
+    ``project_unreachable=False`` that descent is skipped (for callers that only use the reachable
+    tips): the unreachable rows then hold the clipped solution and its distance.
     """
     p = np.asarray(tip_hand_m, dtype=float)
     if p.shape[-1:] != (3,):
@@ -373,7 +375,7 @@ def thumb_ik(finger: FingerModel, tip_hand_m: np.ndarray, q_hint_rad: np.ndarray
     q = np.where(reachable[:, None] | has_valid[:, None], q_all[rows, pick], hint)
     limit_excess = np.where(has_valid[:, None] & ~reachable[:, None], excess[rows, best_out], 0.0)
     q = np.clip(q, lo, hi)
-    if np.any(~reachable):
+    if project_unreachable and np.any(~reachable):
         sub = ~reachable
         q[sub] = _thumb_project_nearest(finger, pf[sub], q[sub], refine_iterations)
     distance = np.linalg.norm(_thumb_tips(finger, q) - pf, axis=-1)

@@ -303,6 +303,7 @@ class ReachSamples:
             q = np.stack([g.ravel() for g in grids], axis=-1)
             self.points.append(finger_points_hand(f, q)[:, 3, :])
         self.points = np.stack(self.points)  # (5, n^3, 3)
+        self.squared_norms = np.einsum("fpk,fpk->fp", self.points, self.points)  # (5, n^3)
 
 
 def tip_consistency(samples: ReachSamples, camera: PinholeCamera, pose: WristPose,
@@ -320,10 +321,13 @@ def tip_consistency(samples: ReachSamples, camera: PinholeCamera, pose: WristPos
     R, t = pose.rotation, pose.translation_m
     origin = R.T @ (-t)  # optical centre in the hand frame
     d = d_cam @ R  # R^T d for each row
-    pts = samples.points[seen] - origin  # (S, P, 3)
-    along = np.einsum("spk,sk->sp", pts, d)
-    perp = pts - along[..., None] * d[:, None, :]
-    dist = np.linalg.norm(perp, axis=-1) + np.where(along > 0, 0.0, 1.0)
+    # With p = s - o (s a sampled tip, o the optical centre) and the unit direction d:
+    # along = p.d = s.d - o.d and |perp|^2 = |p|^2 - along^2 = |s|^2 - 2 s.o + |o|^2 - along^2,
+    # from one product of the samples with [d, o] (no (S, P, 3) temporaries).
+    sd_so = samples.points[seen] @ np.stack([d, np.broadcast_to(origin, d.shape)], axis=-1)  # (S, P, 2)
+    along = sd_so[..., 0] - (d @ origin)[:, None]
+    perp2 = samples.squared_norms[seen] - 2.0 * sd_so[..., 1] + float(origin @ origin) - along * along
+    dist = np.sqrt(np.maximum(perp2, 0.0)) + np.where(along > 0, 0.0, 1.0)
     return float(np.sum(np.min(dist, axis=1)))
 
 

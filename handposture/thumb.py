@@ -164,15 +164,17 @@ class ThumbSolver:
         return o, d, (lam if math.isfinite(lam) and lam > 0 else None)
 
     def _along_line_of_sight(self, o: np.ndarray, d: np.ndarray, lam: float | None, pred: np.ndarray,
-                             samples: int | None = None):
+                             samples: int | None = None, project: bool = True):
         """The line of sight sampled (``samples``, default :attr:`samples`) over ``±search_m`` around
         ``lam`` (or, when it runs along the plane, around the wrist's depth) and
-        :func:`handposture.ik.thumb_ik` of every sample."""
+        :func:`handposture.ik.thumb_ik` of every sample (``project``: the unreachable ones projected
+        onto the nearest reachable tip; not needed where only the reachable ones are used)."""
         centre = float(d @ (-o)) if lam is None else lam
         n = self.samples if samples is None else samples
         lams = centre + np.linspace(-self.search_m, self.search_m, n)
         lams = lams[lams > 0]
-        return lams, thumb_ik(self.finger, o[None, :] + lams[:, None] * d[None, :], pred)
+        return lams, thumb_ik(self.finger, o[None, :] + lams[:, None] * d[None, :], pred,
+                              project_unreachable=project)
 
     def fit(self, rotation: np.ndarray, translation_m: np.ndarray, ray_camera: np.ndarray,
             predicted_rad: np.ndarray | None = None) -> ThumbFit:
@@ -185,7 +187,9 @@ class ThumbSolver:
             q = thumb_ik_point(self.finger, o + lam * d, pred)
             if q is not None:
                 return ThumbFit(q, True, 0.0, lam)
-        lams, res = self._along_line_of_sight(o, d, lam, pred)
+        lams, res = self._along_line_of_sight(o, d, lam, pred, project=False)
+        if not np.any(res.reachable):  # the nearest tips are wanted: project the unreachable ones
+            lams, res = self._along_line_of_sight(o, d, lam, pred)
         if np.any(res.reachable):
             span = self.finger.upper_rad - self.finger.lower_rad
             cost = np.sum(((res.q_rad - pred) / span) ** 2, axis=1) + np.where(res.reachable, 0.0, np.inf)
@@ -203,7 +207,7 @@ class ThumbSolver:
         t = np.asarray(translation_m, float)
         pred = self.finger.rest_rad if predicted_rad is None else np.asarray(predicted_rad, float)
         o, d, lam = self._plane_crossing(R, t, ray_camera, pred)
-        lams, res = self._along_line_of_sight(o, d, lam, pred)
+        lams, res = self._along_line_of_sight(o, d, lam, pred, project=False)
         if not np.any(res.reachable):
             return self.fit(R, t, ray_camera, predicted_rad)
         span = self.finger.upper_rad - self.finger.lower_rad
@@ -220,7 +224,7 @@ class ThumbSolver:
         R, t = np.asarray(rotation, float), np.asarray(translation_m, float)
         pred = self.finger.rest_rad if predicted_rad is None else np.asarray(predicted_rad, float)
         o, d, lam = self._plane_crossing(R, t, ray_camera, pred)
-        lams, res = self._along_line_of_sight(o, d, lam, pred, samples=SPREAD_SAMPLES)
+        lams, res = self._along_line_of_sight(o, d, lam, pred, samples=SPREAD_SAMPLES, project=False)
         return weighted_spread(lams, res.reachable, np.zeros(len(lams)))
 
 

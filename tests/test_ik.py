@@ -121,3 +121,20 @@ def test_wrong_shapes_and_fingers_are_errors():
         finger_ik(MODEL.finger("index"), np.zeros(2))
     with pytest.raises(KinematicsError, match="thumb"):
         planar_finger_ik(MODEL.finger("thumb"), np.zeros(2))
+
+
+def test_thumb_ik_without_projection_keeps_the_reachable_rows():
+    """``project_unreachable=False`` skips only the descent of the unreachable rows: the reachable
+    rows are the same, and the unreachable ones stay unreachable with a positive distance."""
+    thumb = MODEL.fingers[0]
+    rng = np.random.default_rng(3)
+    q = _within(thumb, rng.uniform(size=(40, 3)))
+    tips = finger_points_hand(thumb, q)[:, 3, :]
+    tips[::2] += rng.normal(0, 0.03, (20, 3))  # half of them pushed off the reachable set
+    full = thumb_ik(thumb, tips)
+    fast = thumb_ik(thumb, tips, project_unreachable=False)
+    assert np.any(~full.reachable) and np.any(full.reachable)
+    np.testing.assert_array_equal(fast.reachable, full.reachable)
+    np.testing.assert_array_equal(fast.q_rad[full.reachable], full.q_rad[full.reachable])
+    assert np.all(fast.distance_m[~fast.reachable] >= full.distance_m[~full.reachable] - 1e-12)
+    assert np.all(fast.distance_m[~fast.reachable] > 0)

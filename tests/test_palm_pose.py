@@ -123,3 +123,27 @@ def test_bad_input(model, camera):
     with pytest.raises(TrackingError):
         orthoperspective_poses(np.array([[0, 0, 0], [1, 0, 0], [2, 0, 0]], float), np.zeros((3, 2)) + 0.1)
     assert isinstance(WristPose.identity(), WristPose)
+
+
+def test_tip_consistency_matches_the_point_to_line_distance(model, camera):
+    """The expanded |p|^2 - (p.d)^2 form equals the explicit distance of each sampled tip to the
+    line of sight (plus 1 m behind the camera), minimised per finger and summed."""
+    rng = np.random.default_rng(11)
+    samples = ReachSamples(model, n=4)
+    for _ in range(5):
+        R, t = _random_pose(rng, tilt_deg=35)
+        pose = WristPose(R, t)
+        uv = camera.project(rng.uniform([-0.05, -0.05, 0.3], [0.05, 0.05, 0.5], (5, 3)))
+        seen = rng.uniform(size=5) < 0.7
+        seen[0] = True
+        expected = 0.0
+        o = R.T @ (-t)
+        for k in np.nonzero(seen)[0]:
+            d = R.T @ camera.lines_of_sight(uv[k:k + 1])[0]
+            best = np.inf
+            for s in samples.points[k]:
+                p = s - o
+                a = float(p @ d)
+                best = min(best, float(np.linalg.norm(p - a * d)) + (0.0 if a > 0 else 1.0))
+            expected += best
+        assert tip_consistency(samples, camera, pose, uv, seen) == pytest.approx(expected, abs=1e-9)
