@@ -6,12 +6,22 @@ at time ``t_k``:
 
 1. **Hand-frame grasp geometry** (:func:`servo.desired.hand_grasp`): the thumb-index midpoint
    ``g_k`` and gap vector ``d_k`` in the hand frame, where they change only as the fingers move.
-   They are smoothed by a causal exponential filter, the counterpart of the offline Gaussian
-   (time constant ``tau = hand_smoothing_s`` of the setup, a frame with an inferred tip weighing
-   :data:`servo.desired.OCCLUDED_WEIGHT`):
-   ``x_k = x_{k-1} + w_k (1 - e^{-(t_k - t_{k-1}) / tau}) (z_k - x_{k-1})``.
-2. **Closing axis held** while the tips are closer than ``axis_min_gap_m`` (the direction of the last
-   wider frame, with the frame's own gap length), as :func:`servo.desired.hold_closing_axis` does.
+   They are replaced by their exponentially weighted mean over the frames seen so far, the causal
+   counterpart of the offline Gaussian-weighted mean (time constant ``tau = hand_smoothing_s`` of the
+   setup, a frame with an inferred tip weighing :data:`servo.desired.OCCLUDED_WEIGHT`):
+   ``x_k = sum_{j<=k} w_j e^{-(t_k - t_j) / tau} z_j / sum_{j<=k} w_j e^{-(t_k - t_j) / tau}``.
+   Normalised by the weights seen, the first frames do not stand for a long history: the second
+   frame already weighs as much as the first (a filter started on its first sample kept a wrong
+   first closing axis for seconds).
+   Before smoothing, the **closing axis is held** while the tips are closer than ``axis_min_gap_m``
+   (the direction of the last wider frame, with the frame's own gap length), as
+   :func:`servo.desired.hold_closing_axis` does.
+2. **Closing axis over a longer window**: as offline (``axis_smoothing_s`` of the setup), the gap's
+   direction is that of a second exponential average of the gaps with the time constant
+   ``tau_axis = axis_smoothing_s``, its length that of the short one. A pinch's direction is held
+   while the wrist moves, and each viewpoint errs along another line of sight: averaged longer, the
+   tips' depth errors cancel (without it, the live closing axis swung by tens of degrees a second and
+   its image rate drove the arm off the three points' pose).
 3. **Grasp pose in the robot world** by the setup's mapping
    (:func:`servo.desired.grasp_sample_from_hand`): ``z_k = (p_k, R_k, a_k)``.
 4. **Alpha-beta filter** on position, rotation and aperture, with rate states ``(v, ω, ȧ)``:
@@ -50,6 +60,16 @@ BETA = 2 * (2 - ALPHA) - 4 * math.sqrt(1 - ALPHA)
 
 #: Aperture rate limit, metres per second (the gripper itself is slower).
 MAX_APERTURE_RATE_M_S = 0.5
+
+
+def _decayed_sum(acc: tuple[np.ndarray, float] | None, elapsed_s: float, tau_s: float, weight: float,
+                 value: np.ndarray) -> tuple[np.ndarray, float]:
+    """``(S, W)`` of an exponentially weighted mean ``S / W`` after one more sample:
+    ``S <- e^{-elapsed / tau} S + w z`` and ``W <- e^{-elapsed / tau} W + w``."""
+    if acc is None:
+        return weight * value, weight
+    decay = math.exp(-elapsed_s / tau_s)
+    return decay * acc[0] + weight * value, decay * acc[1] + weight
 
 
 def _clip_norm(x: np.ndarray, limit: float) -> np.ndarray:
@@ -122,30 +142,42 @@ class CausalDesiredGrasp:
         self.aperture_range_m = (float(aperture_range_m[0]), float(aperture_range_m[1]))
         self.mapping = setup.transform_handcam_to_robot(hand_camera)
         self.state: DesiredState | None = None
-        self._point: np.ndarray | None = None
-        self._gap: np.ndarray | None = None
+        self._short: tuple[np.ndarray, float] | None = None  # weighted sums of (point, gap), weights
+        self._long: tuple[np.ndarray, float] | None = None   # the same of the gap, over tau_axis
         self._wide_direction: np.ndarray | None = None
         self._t_hand: float | None = None
         self.tracked = 0
         self.held = 0
 
-    def _smooth_hand(self, g: HandGrasp, t_s: float) -> HandGrasp:
-        """Steps 1 and 2: exponential smoothing in the hand frame, closing axis held."""
-        tau = self.setup.hand_smoothing_s
-        if self._point is None or tau <= 0:
-            self._point, self._gap = g.point_hand_m.copy(), g.gap_hand_m.copy()
-        else:
-            gain = g.weight * (1.0 - math.exp(-max(t_s - self._t_hand, 0.0) / tau))
-            self._point = self._point + gain * (g.point_hand_m - self._point)
-            self._gap = self._gap + gain * (g.gap_hand_m - self._gap)
-        self._t_hand = t_s
-        gap = self._gap
+    def _hold_axis(self, gap: np.ndarray) -> np.ndarray:
+        """Step 2 on a frame's own gap (as :func:`servo.desired.hold_closing_axis`, before smoothing):
+        below ``axis_min_gap_m`` the direction of the last wider gap, with this gap's length."""
         length = float(np.linalg.norm(gap))
         if length >= self.setup.axis_min_gap_m or self.setup.axis_min_gap_m <= 0:
             self._wide_direction = gap / max(length, 1e-12)
-        elif self._wide_direction is not None:
-            gap = self._wide_direction * length
-        return HandGrasp(g.rotation, g.translation_m, self._point.copy(), gap, g.weight)
+            return gap
+        return gap if self._wide_direction is None else self._wide_direction * length
+
+    def _smooth_hand(self, g: HandGrasp, t_s: float) -> HandGrasp:
+        """Steps 1 and 2: closing axis held, then the exponentially weighted means of the module
+        docstring in the hand frame; the gap's direction over the longer ``axis_smoothing_s`` (as
+        offline), its length over the short one."""
+        raw_gap = self._hold_axis(np.asarray(g.gap_hand_m, float))
+        tau, tau_axis = self.setup.hand_smoothing_s, self.setup.axis_smoothing_s
+        if tau <= 0:
+            return HandGrasp(g.rotation, g.translation_m, g.point_hand_m.copy(), raw_gap, g.weight)
+        elapsed = 0.0 if self._t_hand is None else max(t_s - self._t_hand, 0.0)
+        self._t_hand = t_s
+        stacked = np.concatenate([g.point_hand_m, raw_gap])
+        self._short = _decayed_sum(self._short, elapsed, tau, g.weight, stacked)
+        point, gap = np.split(self._short[0] / self._short[1], 2)
+        if tau_axis > tau:
+            self._long = _decayed_sum(self._long, elapsed, tau_axis, g.weight, raw_gap)
+            axis = self._long[0] / self._long[1]
+            norm = float(np.linalg.norm(axis))
+            if norm > 1e-9:
+                gap = axis / norm * float(np.linalg.norm(gap))
+        return HandGrasp(g.rotation, g.translation_m, point, gap, g.weight)
 
     def sample(self, frame: TrackFrame, t_s: float) -> GraspSample | None:
         """Steps 1-3 for one frame: its desired gripper state before the alpha-beta filter, or None."""

@@ -33,6 +33,7 @@ from handposture.track import TrackFrame
 from robots.inverse_kinematics import solve_tcp_pose
 
 from ..errors import ControllerConfigError
+from ..limits import TableLimit
 from ..simulation import SimulationLog
 from .causal_desired import CausalDesiredGrasp, DesiredState
 from .control import ControlThread, Mailbox
@@ -104,9 +105,13 @@ class LiveResult:
     events: list[str] = field(default_factory=list)
 
 
-def _arm_start(robot: RobotInterface, arm, state: DesiredState) -> None:
-    """Move the arm to the inverse kinematics of the first desired pose."""
-    robot.move_to(solve_tcp_pose(arm, state.transform_tcp_to_world))
+def _arm_start(robot: RobotInterface, arm, state: DesiredState, guard=None) -> None:
+    """Move the arm to the inverse kinematics of the first desired pose, lifted (as the offline
+    trials start) until the table ``guard``'s points clear it when it is below."""
+    T = state.transform_tcp_to_world.copy()
+    if guard is not None:
+        T[2, 3] += max(0.0, guard.floor_z_m + guard.margin_m - float(guard.heights_m(T).min()))
+    robot.move_to(solve_tcp_pose(arm, T))
 
 
 class _Run:
@@ -118,6 +123,8 @@ class _Run:
         self.progress = progress or (lambda message: None)
         self.on_frame = on_frame
         self.mailbox = Mailbox()
+        limits = getattr(controller, "limits", ())
+        self.guard = next((lim for lim in limits if isinstance(lim, TableLimit)), None)
         self.control = ControlThread(controller, robot, self.mailbox, config.control_rate_hz,
                                      config.horizon_s,
                                      max_steps=int(config.max_duration_s * config.control_rate_hz) + 10)
@@ -156,7 +163,7 @@ class _Run:
         state = self.estimator.update(record, live.capture_time_s)
         if state is not None:
             if not self.control.running and self.control.start_time_s is None:
-                _arm_start(self.robot, self.arm, state)
+                _arm_start(self.robot, self.arm, state, self.guard)
                 self.control.start()
                 self.say("the arm follows the hand")
             self.mailbox.put(state, live.capture_time_s)

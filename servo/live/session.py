@@ -50,6 +50,7 @@ class LiveSession:
     timeout_s: float = 3.0
     tracker_delay_s: float = 0.0
     robot: RobotInterface | None = None
+    table_limit: bool = True
 
     def __post_init__(self):
         self.config = LiveConfig(control_rate_hz=self.rate_hz, source_timeout_s=self.timeout_s,
@@ -64,8 +65,14 @@ class LiveSession:
         return LatestFrame(reader, realtime=realtime, max_frames=max_frames)
 
     def controller(self) -> QPController:
+        """The offline trials' controller: the same tasks and limits, the table guard among them (the
+        TCP and the fingertips kept above the table: without it a fast first approach dived through
+        the table and the three points settled on another pose with the same image)."""
+        from ..trials import TrialConfig, table_guard
+
         features = GripperPointFeatures(self.arm, self.scene.camera, self.point_set)
-        return QPController.default(features, 1.0 / self.rate_hz, gain=GAIN, solver=self.solver)
+        table = table_guard(self.arm, self.scene, TrialConfig()) if self.table_limit else None
+        return QPController.default(features, 1.0 / self.rate_hz, gain=GAIN, solver=self.solver, table=table)
 
     def estimator(self) -> CausalDesiredGrasp:
         gripper = self.arm.gripper

@@ -1,0 +1,60 @@
+"""The live desired-grasp estimator's hand-frame smoothing against its closed-form sums."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from handposture.model import load_hand_model
+from servo.desired import HandGrasp
+from servo.live.causal_desired import CausalDesiredGrasp
+from servo.setup import load_setup
+
+
+def _grasps(rng, n):
+    return [HandGrasp(np.eye(3), np.array([0.0, 0.0, 0.5]), rng.normal(0, 0.02, 3),
+                      np.array([0.0, 0.06, 0.0]) + rng.normal(0, 0.02, 3), float(rng.choice([1.0, 0.3])))
+            for _ in range(n)]
+
+
+def _weighted_mean(times, weights, values, k, tau):
+    w = np.array([weights[j] * math.exp(-(times[k] - times[j]) / tau) for j in range(k + 1)])
+    return w @ np.asarray(values[: k + 1]) / w.sum()
+
+
+def test_hand_smoothing_is_the_exponentially_weighted_mean_of_the_frames_seen():
+    """Point: sum_j w_j e^{-(t_k - t_j)/tau} z_j / sum_j w_j e^{-(t_k - t_j)/tau}; gap: the direction of
+    that mean over tau_axis with the length of the short one (the axis-hold gap length kept above it)."""
+    setup = load_setup(None)
+    est = CausalDesiredGrasp(load_hand_model(), setup, (0.0, 0.08))
+    rng = np.random.default_rng(4)
+    grasps = _grasps(rng, 25)
+    times = np.cumsum(rng.uniform(0.02, 0.05, 25))
+    tau, tau_axis = setup.hand_smoothing_s, setup.axis_smoothing_s
+    assert tau_axis > tau > 0
+    weights = [g.weight for g in grasps]
+    for k, (g, t) in enumerate(zip(grasps, times, strict=True)):
+        out = est._smooth_hand(g, float(t))
+        np.testing.assert_allclose(out.point_hand_m, _weighted_mean(times, weights,
+                                                                   [h.point_hand_m for h in grasps], k, tau),
+                                   atol=1e-12)
+        gaps = [h.gap_hand_m for h in grasps]
+        short = _weighted_mean(times, weights, gaps, k, tau)
+        long = _weighted_mean(times, weights, gaps, k, tau_axis)
+        np.testing.assert_allclose(out.gap_hand_m, long / np.linalg.norm(long) * np.linalg.norm(short),
+                                   atol=1e-12)
+
+
+def test_a_wrong_first_axis_is_outweighed_by_the_next_frames():
+    """The first frame does not stand for a long history: after one more frame it weighs about half."""
+    est = CausalDesiredGrasp(load_hand_model(), load_setup(None), (0.0, 0.08))
+    wrong = HandGrasp(np.eye(3), np.zeros(3), np.zeros(3), np.array([0.06, 0.0, 0.0]), 1.0)
+    right = HandGrasp(np.eye(3), np.zeros(3), np.zeros(3), np.array([0.0, 0.06, 0.0]), 1.0)
+    est._smooth_hand(wrong, 0.0)
+    out = est._smooth_hand(right, 1 / 30)
+    angle = math.degrees(math.atan2(out.gap_hand_m[0], out.gap_hand_m[1]))
+    assert angle == pytest.approx(math.degrees(math.atan(math.exp(-1 / 30 / est.setup.axis_smoothing_s))),
+                                  abs=1e-9)
+    assert 40 < angle < 45
