@@ -1,6 +1,9 @@
 """The live loop's control thread: the QP controller at a fixed rate on the newest desired features.
 
-Step ``k`` is due at ``t_0 + k Δt`` (``time.perf_counter`` deadlines, ``Δt = 1 / rate``). At each step
+Step ``k`` is due at ``t_0 + k Δt`` (``time.perf_counter`` deadlines, ``Δt = 1 / rate``); a new desired
+state (a tracked frame) wakes the thread at once and re-phases the schedule, ``t_0`` = now: a frame's
+command does not wait for the next tick (half a period on average), and no period is ever longer
+than ``Δt`` (the QP's limits, written for ``Δt``, stay conservative on a shorter one). At each step
 the thread reads the joints from the :class:`~servo.live.robot_interface.RobotInterface`, takes the
 newest :class:`~servo.live.causal_desired.DesiredState` and extrapolates it to the step's time
 (:meth:`DesiredState.at`), projects it into the robot camera to get ``s*`` and its rate
@@ -69,10 +72,13 @@ class Mailbox:
         self._state: DesiredState | None = None
         self._capture_s = 0.0
         self.hold = False
+        #: Set by :meth:`put`: a new desired state is waiting (the control thread steps at once).
+        self.fresh = threading.Event()
 
     def put(self, state: DesiredState, capture_time_s: float) -> None:
         with self._lock:
             self._state, self._capture_s = state, capture_time_s
+        self.fresh.set()
 
     def get(self) -> tuple[DesiredState | None, float]:
         with self._lock:
@@ -133,6 +139,7 @@ class ControlThread:
     def stop(self) -> None:
         """End the thread (after its current step) and command zero velocity."""
         self._stop.set()
+        self.mailbox.fresh.set()
         if self._thread.is_alive():
             self._thread.join(timeout=2.0)
         self.robot.stop()
@@ -144,12 +151,17 @@ class ControlThread:
     def _run(self) -> None:
         t0 = self.start_time_s = time.perf_counter()
         k = 0
+        fresh = self.mailbox.fresh
         try:
             while not self._stop.is_set() and len(self.log) < self.max_steps:
                 deadline = t0 + k * self.dt
                 wait = deadline - time.perf_counter()
-                if wait > 0:
-                    self._stop.wait(wait)
+                if wait > 0 and fresh.wait(wait) and not self._stop.is_set():
+                    # A new desired state before the deadline: step now, and count the period
+                    # from here (the frame's latency does not wait for the next tick).
+                    t0, k = time.perf_counter(), 0
+                    deadline = t0
+                fresh.clear()
                 start = time.perf_counter()
                 late = int((start - deadline) // self.dt)
                 if late >= 1:                      # woke after the next deadline: periods skipped
