@@ -8,9 +8,9 @@ import time
 
 import pytest
 
-from servo import executors
 from servo.cli import main
-from servo.cli_trials import plain_progress
+from servo.cli.trials import plain_progress
+from servo.experiments import executors
 
 pytest.importorskip("dask.distributed")
 

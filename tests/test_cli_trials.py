@@ -58,7 +58,7 @@ def test_servo_on_a_track_and_bad_tracks(tmp_path, capsys, data_dir):
     assert main(["servo", str(track), "--setup", str(front), "--out", str(out)]) == 0
     summary = json.loads((out / "summary.json").read_text())
     assert summary["frames"] == 90 and summary["fov_violations"] == 0
-    from servo.viewer.log_file import load_playback
+    from servo.control.log_file import load_playback
 
     playback = load_playback(out / "log.npz")
     assert playback.point_set == "3" and np.all(np.isfinite(playback.q))

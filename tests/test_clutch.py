@@ -11,9 +11,9 @@ import pytest
 
 from handposture.sequences import rotation_from_vector
 from servo.cli import main
-from servo.clutch import clutch_index, clutched
-from servo.desired import DesiredTrajectory
 from servo.errors import DesiredTrajectoryError
+from servo.teleop.clutch import clutch_index, clutched
+from servo.teleop.desired import DesiredTrajectory
 
 
 def _trajectory(rng, n=6, first="bridged"):

@@ -107,7 +107,7 @@ def test_degraded_sequences_stay_tracked(model, effects, after, mp4):
     colour model the bench's exposure-0.5 and webcam conditions tracked 0 frames of either motion."""
     from handposture.render import render_kind
     from handposture.tracker import HandTracker
-    from servo.bench_robustness import Condition
+    from servo.bench.robustness import Condition
 
     camera = Condition("test", 0).camera()
     pairs = list(render_kind("wave", 40, seed=12, model=model, camera=camera))

@@ -7,10 +7,10 @@ import pytest
 
 from handposture.camera import PinholeCamera
 from handposture.track import TrackFrame
-from servo.demonstration import make_demonstration
-from servo.desired import desired_from_track
 from servo.errors import DesiredTrajectoryError
-from servo.setup import load_setup
+from servo.teleop.demonstration import make_demonstration
+from servo.teleop.desired import desired_from_track
+from servo.teleop.mapping import load_setup
 
 CAM = PinholeCamera(np.array([[800.0, 0, 319.5], [0, 800.0, 239.5], [0, 0, 1]]), np.zeros(5), 640, 480)
 

@@ -24,7 +24,7 @@ from handposture.sequences import make_sequence
 from handposture.track import TrackFrame, TrackWriter, load_track
 from robots.errors import RobotsError
 from servo.errors import ServoError
-from servo.setup import load_setup
+from servo.teleop.mapping import load_setup
 
 OWN_ERRORS = (HandPostureError, ServoError, RobotsError)
 SETTINGS = settings(max_examples=150, deadline=None,

@@ -6,16 +6,16 @@ from handposture.model import load_hand_model
 from handposture.track import load_track
 from robots.arm import load_arm
 from robots.scene import default_scene
-from servo.desired import desired_from_track
-from servo.setup import setup_from_dict
-from servo.trials import TrialConfig, servo_desired
+from servo.experiments.trials import TrialConfig, servo_desired
+from servo.teleop.desired import desired_from_track
+from servo.teleop.mapping import setup_from_dict
 
 
 def test_hand_beyond_reach_drives_joints_to_their_limits_not_past(data_dir):
     # A glove camera in front of the operator: the wandering sample hand asks for poses the Panda
     # cannot all reach, so joints run into their limits (185 steps past them, by ~1e-6 rad, before
     # the command was clipped onto the box constraints).
-    from servo.setup import _default_dict
+    from servo.teleop.mapping import _default_dict
 
     data = _default_dict()
     data["hand_camera"] = {"position_m": [-0.5, 0.0, -0.4], "look_at_m": [0.0, 0.0, -0.4],

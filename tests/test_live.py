@@ -23,11 +23,11 @@ from handposture.video import read_hand_text, write_sequence_folder
 from robots.arm import load_arm
 from robots.scene import default_scene
 from servo.cli import main
-from servo.demonstration import DemonstrationPlan, make_demonstration
+from servo.experiments.trials import TrialConfig, trial_grasp
 from servo.live.session import LiveSession
 from servo.live.source import FolderReader
-from servo.setup import load_setup
-from servo.trials import TrialConfig, trial_grasp
+from servo.teleop.demonstration import DemonstrationPlan, make_demonstration
+from servo.teleop.mapping import load_setup
 
 PLAN = DemonstrationPlan(reach_s=0.8, pause_s=0.2, close_s=0.3, hold_s=0.2)
 

@@ -8,11 +8,11 @@ import qpsolvers
 
 from robots.arm import load_arm
 from robots.scene import default_scene
-from servo.controller import QPController
-from servo.controller_state import SolveStatus
+from servo.control.controller import QPController
+from servo.control.features import GripperPointFeatures
+from servo.control.ibvs import IBVSController
+from servo.control.state import SolveStatus
 from servo.errors import ControllerConfigError, UnknownSolverError
-from servo.features import GripperPointFeatures
-from servo.ibvs import IBVSController
 
 DT = 0.01
 

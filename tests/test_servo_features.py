@@ -9,14 +9,14 @@ from handposture.so3 import skew
 from robots.arm import load_arm
 from robots.camera import look_at
 from robots.scene import default_scene
-from servo.errors import DesiredFeatureError, FeatureVisibilityError
-from servo.features import (
+from servo.control.features import (
     FeatureTrajectory,
     GripperPointFeatures,
     feature_trajectory_from_poses,
     point_interaction_matrix,
     project_gripper_points,
 )
+from servo.errors import DesiredFeatureError, FeatureVisibilityError
 
 
 def _textbook(x, y, Z):

@@ -11,11 +11,11 @@ from robots.arm import load_arm
 from robots.camera import look_at
 from robots.errors import RobotCameraError
 from robots.scene import default_scene
-from servo.bench_servo import smooth_pose_trajectory
-from servo.controller import QPController
+from servo.bench.servo import smooth_pose_trajectory
+from servo.control.controller import QPController
+from servo.control.features import FeatureTrajectory, GripperPointFeatures, feature_trajectory_from_poses
+from servo.control.simulation import SimulationConfig, simulate
 from servo.errors import DesiredFeatureError
-from servo.features import FeatureTrajectory, GripperPointFeatures, feature_trajectory_from_poses
-from servo.simulation import SimulationConfig, simulate
 
 DT = 0.01
 

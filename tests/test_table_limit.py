@@ -10,10 +10,10 @@ import pytest
 
 from robots.arm import load_arm
 from robots.scene import default_scene
-from servo.controller import QPController
+from servo.control.controller import QPController
+from servo.control.features import GripperPointFeatures
+from servo.control.limits import TableLimit
 from servo.errors import ControllerConfigError
-from servo.features import GripperPointFeatures
-from servo.limits import TableLimit
 
 DT = 0.01
 GUARDS = np.array([[0.0, 0.0, 0.0], [0.0, 0.04, 0.01], [0.0, -0.04, 0.01], [0.03, 0.0, -0.05]])

@@ -69,8 +69,8 @@ def test_no_lock_in_on_the_wrong_first_frame_pose(shared_data_dir):
 def demonstrations():
     """Two grasp-trial demonstrations as the trials render them (servo/trials.py)."""
     from handposture.render import render_sequence
-    from servo.demonstration import make_demonstration
-    from servo.trials import TrialConfig, _arm, _model, _scene, _setup, grasp_pose, sample_object
+    from servo.experiments.trials import TrialConfig, _arm, _model, _scene, _setup, grasp_pose, sample_object
+    from servo.teleop.demonstration import make_demonstration
 
     config = TrialConfig()
     model, arm, scene, setup = _model(), _arm(config.robot), _scene(config.robot), _setup(None)

@@ -13,8 +13,8 @@ from dataclasses import replace
 
 import pytest
 
-from servo.trial_store import TrialStore, config_hash
-from servo.trials import TrialConfig, run_trials
+from servo.experiments.trial_store import TrialStore, config_hash
+from servo.experiments.trials import TrialConfig, run_trials
 
 FAST = TrialConfig(vision="truth", feature_sets=("2", "3"), settle_s=0.1)
 
@@ -29,7 +29,7 @@ def _outcome(results) -> list[dict]:
 
 
 def _counting_run_trial(monkeypatch):
-    import servo.trials as trials
+    import servo.experiments.trials as trials
 
     ran = []
     real = trials.run_trial

@@ -8,7 +8,7 @@ import pytest
 
 from robots.scene import Box
 from servo.errors import UsageError
-from servo.trials import TrialConfig, judge_grasp, run_trial, run_trials
+from servo.experiments.trials import TrialConfig, judge_grasp, run_trial, run_trials
 
 TABLE = Box([0.35, 0.0, -0.02], [1.2, 1.0, 0.04])
 OBJ = Box([0.5, 0.05, 0.06], [0.04, 0.04, 0.12])
@@ -107,7 +107,7 @@ def test_same_seeds_same_results_on_a_dask_cluster():
 def test_reports_with_failed_trials_are_strict_json(tmp_path):
     import json
 
-    from servo.report import write_report
+    from servo.experiments.report import write_report
 
     far = replace(FAST, object_x_m=(1.4, 1.4), object_y_m=(0.9, 0.9), feature_sets=("3",))
     results = run_trials([0], far) + run_trials([1], replace(FAST, feature_sets=("3",)))
@@ -122,8 +122,8 @@ def test_reports_with_failed_trials_are_strict_json(tmp_path):
 def test_report_counts_each_failed_criterion_and_keeps_the_numbers(tmp_path):
     import json
 
-    from servo.report import summarize, write_report
-    from servo.trials import TrialResult
+    from servo.experiments.report import summarize, write_report
+    from servo.experiments.trials import TrialResult
 
     results = [
         TrialResult(seed=0, feature_set="3", success=False, failed=False, axis_error_deg=34.3,
@@ -145,7 +145,7 @@ def test_report_counts_each_failed_criterion_and_keeps_the_numbers(tmp_path):
 
 
 def test_random_imperfections_are_drawn_per_seed_within_their_ranges():
-    from servo.trials import IMPERFECTION_RANGES, TrialConfig, with_random_imperfections
+    from servo.experiments.trials import IMPERFECTION_RANGES, TrialConfig, with_random_imperfections
 
     base = TrialConfig(random_imperfections=True)
     drawn = [with_random_imperfections(seed, base) for seed in range(200)]

@@ -15,6 +15,7 @@ from handposture.kinematics import hand_points_camera
 from handposture.model import FINGER_NAMES
 from handposture.posture import HandPosture, WristPose
 from handposture.track import TrackFrame
+from servo.control.log_file import LogFileError, ServoPlayback, load_playback, save_playback
 from servo.viewer.animation import hold_indices
 from servo.viewer.draw import View, segment_transform
 from servo.viewer.hand_replica import (
@@ -23,7 +24,6 @@ from servo.viewer.hand_replica import (
     palm_outline_hand,
     replica_part_transforms,
 )
-from servo.viewer.log_file import LogFileError, ServoPlayback, load_playback, save_playback
 from servo.viewer.page import external_references
 
 

@@ -52,7 +52,7 @@ def screenshot(chromium: str, url: str, out: Path, budget_ms: int = 6000,
 def synthetic_run(arm, steps: int = 21, dt_s: float = 0.05):
     """A servo-like run: joints moving smoothly away from rest; poses and features computed from them."""
     from robots.scene import default_scene
-    from servo.viewer import ServoPlayback
+    from servo.control.log_file import ServoPlayback
 
     scene = default_scene(arm.name)
     points = arm.point_set("3")

@@ -39,8 +39,8 @@ from handposture.camera import PinholeCamera
 from handposture.model import HandModel
 from handposture.track import TrackFrame
 
-from ..desired import GraspSample, HandGrasp, grasp_sample_from_hand, hand_grasp
-from ..setup import ServoSetup
+from ..teleop.desired import GraspSample, HandGrasp, grasp_sample_from_hand, hand_grasp
+from ..teleop.mapping import ServoSetup
 
 #: Alpha of the alpha-beta filter (share of the innovation taken by the value).
 ALPHA = 0.5

@@ -32,8 +32,8 @@ import numpy as np
 from handposture.track import TrackFrame
 from robots.inverse_kinematics import solve_tcp_pose
 
+from ..control.simulation import SimulationLog
 from ..errors import ControllerConfigError
-from ..simulation import SimulationLog
 from .causal_desired import CausalDesiredGrasp, DesiredState
 from .control import ControlThread, Mailbox
 from .metrics import live_measures

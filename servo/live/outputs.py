@@ -18,7 +18,7 @@ from handposture.model import HandModel
 from handposture.track import TrackWriter
 
 from ..errors import UsageError
-from ..report import json_safe
+from ..experiments.report import json_safe
 from .loop import LiveResult
 
 TRACK_NAME = "track.jsonl"
@@ -50,7 +50,7 @@ def check_out_folder(out: str | os.PathLike) -> Path:
 def write_outputs(result: LiveResult, out: str | os.PathLike, model: HandModel, summary: dict,
                   robot: str, point_set: str) -> Path:
     """Write ``track.jsonl``, ``log.npz`` (when the arm moved) and ``summary.json`` to ``out``."""
-    from ..viewer.log_file import ServoPlayback, save_playback
+    from ..control.log_file import ServoPlayback, save_playback
 
     out = check_out_folder(out)
     tmp = None

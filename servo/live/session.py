@@ -22,9 +22,9 @@ from handposture.model import HandModel
 from robots.arm import Arm
 from robots.scene import Scene
 
-from ..controller import QPController
-from ..features import GripperPointFeatures
-from ..setup import ServoSetup
+from ..control.controller import QPController
+from ..control.features import GripperPointFeatures
+from ..teleop.mapping import ServoSetup
 from .causal_desired import CausalDesiredGrasp
 from .loop import LiveConfig, LiveResult, run_live
 from .metrics import describe, targets_met
@@ -100,7 +100,7 @@ class LiveSession:
 
     def summary(self, result: LiveResult, source: str, realtime: bool) -> dict:
         """The summary JSON of a run: source, end, measures (and the offline figures of its log)."""
-        from ..trials import log_figures
+        from ..experiments.trials import log_figures
 
         out = {"source": source, "realtime": bool(realtime), "robot": self.arm.name,
                "feature_set": self.point_set, "control_rate_hz": self.rate_hz,

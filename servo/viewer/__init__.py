@@ -6,16 +6,16 @@
   camera frustum, gripper feature points, desired and real gripper paths;
 - :mod:`.animation`: a track, a servo log or a trial as one meshcat animation with its time line;
 - :mod:`.page`: the self-contained static page, written atomically (:func:`write_trial_page`);
-- :mod:`.server`: a meshcat server on loopback on a chosen port; :mod:`.log_file`: the servo log file.
+- :mod:`.server`: a meshcat server on loopback on a chosen port.
+
+The servo log file it plays is :mod:`servo.control.log_file`.
 """
 
 from .animation import Inspection
 from .draw import View
 from .hand_replica import CAMERA_UPRIGHT, HandReplica
-from .log_file import LogFileError, ServoPlayback, load_playback, save_playback
 from .page import external_references, write_page, write_trial_page
 from .server import MeshcatServer, ViewerError
 
-__all__ = ["CAMERA_UPRIGHT", "HandReplica", "Inspection", "LogFileError", "MeshcatServer", "ServoPlayback",
-           "View", "ViewerError", "external_references", "load_playback", "save_playback", "write_page",
-           "write_trial_page"]
+__all__ = ["CAMERA_UPRIGHT", "HandReplica", "Inspection", "MeshcatServer", "View", "ViewerError",
+           "external_references", "write_page", "write_trial_page"]

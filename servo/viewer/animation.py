@@ -23,10 +23,10 @@ from handposture.track import TrackFrame
 from robots.arm import Arm
 from robots.scene import Scene
 
+from ..control.log_file import ServoPlayback
 from .arm_view import ArmView
 from .draw import ROOT, View, translation
 from .hand_replica import CAMERA_UPRIGHT, HandReplica, frame_hand_points
-from .log_file import ServoPlayback
 from .server import ViewerError
 
 #: Default key rate of an animation, keys per second.

@@ -24,9 +24,9 @@ from handposture.track import TrackFrame
 from robots.arm import Arm
 from robots.scene import Scene
 
+from ..control.log_file import ServoPlayback
 from .animation import DEFAULT_FPS, Inspection
 from .draw import View
-from .log_file import ServoPlayback
 from .server import MeshcatServer, ViewerError
 
 _EXTERNAL = re.compile(r"""(?:\b(?:src|href)\s*=\s*["']?\s*(?:https?:)?//[^\s"'>]+)"""

@@ -1,0 +1,513 @@
+"""Simulated grasp trials: the whole chain, from a rendered glove video to the gripper closing.
+
+One trial (seed ``k``):
+
+1. an object (an upright box) is placed on the table at a random place of the trial region, with a
+   random width and height; the grasp is a top grasp at its centre, closing along world ``y``;
+2. an operator's demonstration reaching for it and closing a pinch is made
+   (:mod:`servo.demonstration`), **rendered** as a glove video by the project's renderer and
+   **tracked** by the project's tracker (``vision="truth"`` skips the two for ablations only);
+3. the tracked posture track becomes the desired gripper trajectory (:mod:`servo.desired`) and, for
+   each feature set (``"2"``, ``"3"``, ...), the desired features ``s*(t)``, ``ṡ*(t)``;
+4. the arm, started at the inverse kinematics of the first desired pose, servoes on them in the
+   closed-loop simulation (:mod:`servo.simulation`) with camera noise, frame drops and latency;
+5. at the closing time of the demonstration the grasp is judged (and the servo errors are reported
+   over the approach, up to that time): **success** when the object lies
+   between the fingers (the half aperture exceeds the object's half width plus its offset along the
+   closing axis), the TCP is within ``clearance_m`` of the grasp point across the closing axis (along
+   the approach and sideways), the closing axis is within ``max_axis_deg`` of the object's grasp axis,
+   and the fingertips stay ``table_clearance_m`` above the table.
+
+Everything is seeded from the trial's seed, so the same seeds give the same results on any executor.
+A trial that cannot be run (the hand leaves the glove camera's view, the arm cannot reach, the robot
+camera does not see the gripper, ...) is *failed* with its reason; the sweep goes on.
+"""
+
+from __future__ import annotations
+
+import functools
+import math
+import time
+import traceback
+from collections.abc import Callable, Iterable
+from concurrent.futures import Executor, as_completed
+from dataclasses import asdict, dataclass, field, replace
+
+import numpy as np
+
+from handposture.camera import PinholeCamera
+from handposture.errors import HandPostureError
+from handposture.model import HandModel, load_hand_model
+from handposture.render import RenderOptions, render_sequence
+from handposture.track import TrackFrame
+from robots.arm import Arm, load_arm
+from robots.errors import RobotsError
+from robots.inverse_kinematics import solve_tcp_pose
+from robots.scene import Box, Scene, default_scene
+
+from ..control.controller import QPController
+from ..control.features import GripperPointFeatures, feature_trajectory_from_poses
+from ..control.ibvs import IBVSController
+from ..control.limits import TableLimit
+from ..control.simulation import SimulationConfig, SimulationLog, simulate
+from ..errors import ServoError, UsageError
+from ..teleop.demonstration import Demonstration, DemonstrationPlan, make_demonstration
+from ..teleop.desired import DesiredTrajectory, desired_from_track
+from ..teleop.mapping import ServoSetup, load_setup
+
+VISION_MODES = ("tracker", "truth")
+CONTROLLERS = ("qp", "ibvs")
+
+
+def default_glove_camera() -> PinholeCamera:
+    """The trials' glove camera: 640x480, fx = fy = 800 px, mild barrel distortion."""
+    K = np.array([[800.0, 0.0, 319.5], [0.0, 800.0, 239.5], [0.0, 0.0, 1.0]])
+    return PinholeCamera(K, np.array([-0.05, 0.01, 0.0, 0.0, 0.0]), 640, 480)
+
+
+@dataclass(frozen=True)
+class TrialConfig:
+    """Everything a trial depends on besides its seed (all picklable, for process pools and Dask).
+
+    Attributes
+    ----------
+    robot, feature_sets, controller, solver, gain:
+        The arm, the gripper point sets compared, ``"qp"`` or ``"ibvs"``, the QP back end, the gain.
+    control_rate_hz, settle_s:
+        Control rate, and time simulated after the demonstration ends.
+    noise_px, drop_probability, latency_s, depth_error, camera_rate_hz:
+        Robot camera imperfections (see :class:`servo.simulation.SimulationConfig`).
+    vision:
+        ``"tracker"`` (render and track: the real chain) or ``"truth"`` (the demonstration's true
+        postures; an ablation that isolates the servo).
+    object_x_m, object_y_m, object_width_m, object_height_m:
+        Ranges ``(min, max)`` the object's centre and size are drawn from.
+    clearance_m, max_axis_deg, table_clearance_m, fingertip_beyond_tcp_m:
+        Success criteria (module docstring); the fingertips reach ``fingertip_beyond_tcp_m`` past
+        the TCP along the approach.
+    open_margin_m:
+        The demonstration opens the pinch to the object's width plus this (within the gripper range).
+    setup_path, render_options, glove_camera, plan:
+        Master-slave setup file (``None``: default), rendering options, glove camera, demonstration plan.
+    """
+
+    robot: str = "panda"
+    feature_sets: tuple[str, ...] = ("2", "3")
+    controller: str = "qp"
+    solver: str = "osqp"
+    gain: float = 10.0
+    control_rate_hz: float = 100.0
+    settle_s: float = 0.3
+    noise_px: float = 0.3
+    drop_probability: float = 0.02
+    latency_s: float = 0.02
+    depth_error: float = 0.0
+    camera_rate_hz: float | None = 50.0
+    vision: str = "tracker"
+    object_x_m: tuple[float, float] = (0.42, 0.56)
+    object_y_m: tuple[float, float] = (-0.10, 0.12)
+    object_width_m: tuple[float, float] = (0.03, 0.05)
+    object_height_m: tuple[float, float] = (0.08, 0.14)
+    clearance_m: float = 0.015
+    max_axis_deg: float = 10.0
+    table_clearance_m: float = 0.003
+    fingertip_beyond_tcp_m: float = 0.01
+    open_margin_m: float = 0.03
+    table_limit: bool = True
+    random_imperfections: bool = False
+    setup_path: str | None = None
+    render_options: RenderOptions = field(default_factory=RenderOptions)
+    glove_camera: PinholeCamera = field(default_factory=default_glove_camera)
+    plan: DemonstrationPlan = field(default_factory=DemonstrationPlan)
+
+    def __post_init__(self):
+        if self.vision not in VISION_MODES:
+            raise UsageError(f"vision must be one of {VISION_MODES}, got '{self.vision}'")
+        if self.controller not in CONTROLLERS:
+            raise UsageError(f"controller must be one of {CONTROLLERS}, got '{self.controller}'")
+        if not self.feature_sets:
+            raise UsageError("at least one feature set is needed, e.g. --features 2,3")
+        for name in ("control_rate_hz", "gain", "clearance_m", "max_axis_deg"):
+            if not getattr(self, name) > 0:
+                raise UsageError(f"{name} must be positive, got {getattr(self, name)}")
+        for name in ("object_x_m", "object_y_m", "object_width_m", "object_height_m"):
+            lo, hi = getattr(self, name)
+            if lo > hi:
+                raise UsageError(f"{name}: inverted range ({lo}, {hi}); write (min, max)")
+
+
+@dataclass(frozen=True)
+class TrialResult:
+    """The outcome of one trial for one feature set (all plain values, JSON-ready via :meth:`to_dict`).
+
+    ``failed`` trials could not be run to the end (``reason`` says why); they count as unsuccessful.
+    Errors are NaN where a trial failed before the servo ran.
+    """
+
+    seed: int
+    feature_set: str
+    success: bool
+    failed: bool
+    reason: str | None = None
+    object_center_m: tuple[float, float, float] = (math.nan,) * 3
+    lateral_error_mm: float = math.nan
+    approach_error_mm: float = math.nan
+    axis_error_deg: float = math.nan
+    bracket_margin_mm: float = math.nan
+    table_clearance_mm: float = math.nan
+    feature_error_px_rms: float = math.nan
+    orientation_error_deg_rms: float = math.nan
+    orientation_error_deg_max: float = math.nan
+    position_error_mm_rms: float = math.nan
+    joint_limit_violations: int = 0
+    fov_violations: int = 0
+    table_penetration_steps: int = 0
+    table_penetration_mm: float = 0.0
+    step_time_us_median: float = math.nan
+    track_ok_rate: float = math.nan
+    render_s: float = 0.0
+    track_s: float = 0.0
+    servo_s: float = 0.0
+
+    def to_dict(self) -> dict:
+        return asdict(self)
+
+
+@dataclass(frozen=True)
+class TrialRecord:
+    """A trial with everything needed to plot or replay it (kept only when asked: it is large)."""
+
+    result: TrialResult
+    demonstration: Demonstration | None
+    track: tuple[TrackFrame, ...]
+    desired: DesiredTrajectory | None
+    log: SimulationLog | None
+    scene: Scene | None
+
+
+# ---------------------------------------------------------------------- per-process caches
+@functools.lru_cache(maxsize=4)
+def _arm(name: str) -> Arm:
+    return load_arm(name)
+
+
+@functools.lru_cache(maxsize=4)
+def _scene(name: str) -> Scene:
+    return default_scene(name)
+
+
+@functools.lru_cache(maxsize=1)
+def _model() -> HandModel:
+    return load_hand_model()
+
+
+@functools.lru_cache(maxsize=4)
+def _setup(path: str | None) -> ServoSetup:
+    return load_setup(path)
+
+
+# ---------------------------------------------------------------------- stages
+def sample_object(rng: np.random.Generator, config: TrialConfig, table: Box) -> Box:
+    """An upright box standing on the table at a random place of the trial region."""
+    width = rng.uniform(*config.object_width_m)
+    height = rng.uniform(*config.object_height_m)
+    top = float(table.center_m[2] + table.size_m[2] / 2)
+    centre = np.array([rng.uniform(*config.object_x_m), rng.uniform(*config.object_y_m), top + height / 2])
+    return Box(centre, np.array([width, width, height]))
+
+
+def grasp_pose(obj: Box, table: Box, config: TrialConfig) -> np.ndarray:
+    """The top grasp of ``obj``: TCP at its centre (kept clear of the table), approach down, closing
+    along world ``y`` (TCP axes x = world x, y = -world y, z = -world z)."""
+    top = float(table.center_m[2] + table.size_m[2] / 2)
+    lowest = top + config.fingertip_beyond_tcp_m + config.table_clearance_m + 0.01
+    G = np.eye(4)
+    G[:3, :3] = np.diag([1.0, -1.0, -1.0])
+    G[:3, 3] = [obj.center_m[0], obj.center_m[1], max(obj.center_m[2], lowest)]
+    return G
+
+
+def track_demonstration(
+    demo: Demonstration, model: HandModel, camera: PinholeCamera, options: RenderOptions, seed: int,
+    vision: str,
+) -> tuple[list[TrackFrame], float, float]:
+    """Render the demonstration and track it; returns ``(track, render_s, track_s)``."""
+    frames: list[TrackFrame] = []
+    render_s = track_s = 0.0
+    if vision == "truth":
+        start = time.perf_counter()
+        fingers, markers = demo.sequence.points_camera(model)
+        for i in range(len(demo.sequence)):
+            frames.append(TrackFrame(frame=i, time_s=demo.sequence.time_s(i), ok=True,
+                                     posture=demo.sequence.posture(i), points_camera_m=fingers[i],
+                                     markers_camera_m=markers[i]))
+        return frames, 0.0, time.perf_counter() - start
+    from handposture.tracker import HandTracker
+
+    tracker = HandTracker(model, camera)
+    images = render_sequence(demo.sequence, model, camera, options, seed)
+    start = time.perf_counter()
+    for i, (image, _truth) in enumerate(images):
+        t0 = time.perf_counter()
+        render_s += t0 - start
+        frames.append(tracker.track(image, frame=i, time_s=demo.sequence.time_s(i)))
+        start = time.perf_counter()
+        track_s += start - t0
+    return frames, render_s, track_s
+
+
+def judge_grasp(log: SimulationLog, obj: Box, table: Box, G: np.ndarray, t_close_s: float,
+                config: TrialConfig) -> dict:
+    """The success criteria of the module docstring at the closing time; returns the measures."""
+    k = int(min(np.searchsorted(log.time_s, t_close_s), len(log.time_s) - 1))
+    T = log.transform_tcp_to_world[k]
+    R, p = T[:3, :3], T[:3, 3]
+    offset = G[:3, :3].T @ (p - G[:3, 3])            # TCP offset in the grasp frame (x, y, z)
+    centre_tcp = R.T @ (obj.center_m - p)            # object centre in the TCP frame
+    axis = abs(float(R[:, 1] @ G[:3, 1]))
+    axis_deg = math.degrees(math.acos(min(1.0, axis)))
+    half_width = float(obj.size_m[1]) / 2            # along the closing axis (world y)
+    bracket_mm = 1000 * (float(log.aperture_m[k]) / 2 - (half_width + abs(float(centre_tcp[1]))))
+    tip = p + config.fingertip_beyond_tcp_m * R[:, 2]
+    top = float(table.center_m[2] + table.size_m[2] / 2)
+    # Lowest finger point over the whole approach, not only at closing.
+    tips_z = (log.transform_tcp_to_world[: k + 1, :3, 3]
+              + config.fingertip_beyond_tcp_m * log.transform_tcp_to_world[: k + 1, :3, 2])[:, 2]
+    clearance_mm = 1000 * (float(min(tips_z.min(), tip[2])) - top)
+    measures = {
+        "lateral_error_mm": 1000 * abs(float(offset[0])),
+        "approach_error_mm": 1000 * abs(float(offset[2])),
+        "axis_error_deg": axis_deg,
+        "bracket_margin_mm": bracket_mm,
+        "table_clearance_mm": clearance_mm,
+    }
+    failures = []
+    if measures["lateral_error_mm"] > 1000 * config.clearance_m:
+        failures.append(f"TCP {measures['lateral_error_mm']:.1f} mm aside of the grasp point")
+    if measures["approach_error_mm"] > 1000 * config.clearance_m:
+        failures.append(f"TCP {measures['approach_error_mm']:.1f} mm off along the approach")
+    if axis_deg > config.max_axis_deg:
+        failures.append(f"closing axis {axis_deg:.1f} deg off (limit {config.max_axis_deg:g})")
+    if bracket_mm < 0:
+        failures.append(f"object not between the fingers ({-bracket_mm:.1f} mm short)")
+    if clearance_mm < 1000 * config.table_clearance_m:
+        failures.append(f"fingertips {clearance_mm:.1f} mm from the table")
+    measures["reason"] = "; ".join(failures) if failures else None
+    return measures
+
+
+def table_guard(arm: Arm, scene: Scene, config: TrialConfig) -> TableLimit:
+    """The table limit of a trial: the TCP, the fingertips' centre and both fingertips at the widest
+    aperture kept ``table_clearance_m`` + 1 mm above the table top."""
+    b, half = config.fingertip_beyond_tcp_m, arm.gripper.aperture_max_m / 2
+    top = float(scene.table.center_m[2] + scene.table.size_m[2] / 2)
+    points = [[0.0, 0.0, 0.0], [0.0, 0.0, b], [0.0, half, b], [0.0, -half, b]]
+    return TableLimit(points, top, margin_m=config.table_clearance_m + 0.001)
+
+
+def table_penetration(log: SimulationLog, guard: TableLimit) -> tuple[int, float]:
+    """Control steps with a guard point below the table top, and the worst depth (mm)."""
+    depths = [guard.penetration_m(T) for T in log.transform_tcp_to_world]
+    return int(np.count_nonzero(np.asarray(depths) > 0.0)), 1000.0 * float(max(depths, default=0.0))
+
+
+def _controller(arm: Arm, scene: Scene, feature_set: str, config: TrialConfig):
+    features = GripperPointFeatures(arm, scene.camera, feature_set, depth_scale=1.0 + config.depth_error)
+    dt = 1.0 / config.control_rate_hz
+    if config.controller == "ibvs":
+        return IBVSController(features, dt, gain=config.gain)
+    table = table_guard(arm, scene, config) if config.table_limit else None
+    return QPController.default(features, dt, gain=config.gain, solver=config.solver, table=table)
+
+
+def _failed(seed: int, feature_sets: Iterable[str], reason: str, **extra) -> list[TrialResult]:
+    return [TrialResult(seed=seed, feature_set=fs, success=False, failed=True, reason=reason, **extra)
+            for fs in feature_sets]
+
+
+def trial_grasp(seed: int, config: TrialConfig) -> tuple[np.random.Generator, Box, np.ndarray, float]:
+    """Trial ``seed``'s random generator (after drawing the object), object, grasp pose (4, 4) and
+    the aperture its demonstration opens the pinch to; the generator then draws the demonstration."""
+    rng = np.random.default_rng([int(seed), 20261213])
+    scene = _scene(config.robot)
+    obj = sample_object(rng, config, scene.table)
+    G = grasp_pose(obj, scene.table, config)
+    open_aperture = _arm(config.robot).gripper.clip(float(obj.size_m[1]) + config.open_margin_m)
+    return rng, obj, G, open_aperture
+
+
+#: Ranges the robot camera's imperfections are drawn from with ``random_imperfections``: feature noise
+#: (px), frame drops (probability), latency (s: up to 2 frames at 50 Hz), relative depth error.
+IMPERFECTION_RANGES = {"noise_px": (0.0, 1.0), "drop_probability": (0.0, 0.10), "latency_s": (0.0, 0.04),
+                       "depth_error": (-0.2, 0.2)}
+
+
+def with_random_imperfections(seed: int, config: TrialConfig) -> TrialConfig:
+    """``config`` with the robot camera's imperfections drawn for trial ``seed`` from
+    :data:`IMPERFECTION_RANGES` (uniformly, a generator of its own so the trial is otherwise unchanged)."""
+    rng = np.random.default_rng([int(seed), 140])
+    return replace(config, random_imperfections=False,
+                   **{k: float(rng.uniform(lo, hi)) for k, (lo, hi) in IMPERFECTION_RANGES.items()})
+
+
+def run_trial_record(seed: int, config: TrialConfig) -> list[TrialRecord]:
+    """Run trial ``seed`` for every feature set of ``config``, keeping everything (:class:`TrialRecord`)."""
+    if config.random_imperfections:
+        config = with_random_imperfections(seed, config)
+    model, arm, scene = _model(), _arm(config.robot), _scene(config.robot)
+    setup = _setup(config.setup_path)
+    rng, obj, G, open_aperture = trial_grasp(seed, config)
+    centre = tuple(float(v) for v in obj.center_m)
+    gripper = arm.gripper
+    try:
+        demo = make_demonstration(model, config.glove_camera, setup, G, open_aperture, rng, config.plan)
+        track, render_s, track_s = track_demonstration(demo, model, config.glove_camera,
+                                                       config.render_options, int(seed), config.vision)
+        desired = desired_from_track(track, model, setup, (gripper.aperture_min_m, gripper.aperture_max_m),
+                                     config.glove_camera)
+    except (HandPostureError, RobotsError, ServoError) as exc:
+        return [TrialRecord(r, None, (), None, None, scene)
+                for r in _failed(seed, config.feature_sets, str(exc), object_center_m=centre)]
+    ok_rate = float(np.mean([f.ok for f in track]))
+    records = []
+    for fs in config.feature_sets:
+        start = time.perf_counter()
+        common = dict(seed=int(seed), feature_set=fs, object_center_m=centre, track_ok_rate=ok_rate,
+                      render_s=render_s, track_s=track_s)
+        try:
+            log = servo_desired(desired, arm, scene, fs, config, seed=int(seed))
+        except (RobotsError, ServoError) as exc:
+            records.append(TrialRecord(TrialResult(success=False, failed=True, reason=str(exc), **common),
+                                       demo, tuple(track), desired, None, scene))
+            continue
+        measures = judge_grasp(log, obj, scene.table, G, demo.closing_time_s, config)
+        steps, depth_mm = table_penetration(log, table_guard(arm, scene, config))
+        measures.update(table_penetration_steps=steps, table_penetration_mm=depth_mm)
+        reason = measures.pop("reason")
+        result = TrialResult(success=reason is None, failed=False, reason=reason, **measures, **common,
+                             **log_figures(log, demo.closing_time_s), servo_s=time.perf_counter() - start)
+        records.append(TrialRecord(result, demo, tuple(track), desired, log, scene))
+    return records
+
+
+def servo_desired(desired: DesiredTrajectory, arm: Arm, scene: Scene, feature_set: str,
+                  config: TrialConfig, seed: int = 0) -> SimulationLog:
+    """Servo the arm along a desired gripper trajectory with the controller of ``config``.
+
+    The trajectory is sampled at the control rate (to ``settle_s`` past its end) and projected into the
+    robot camera for ``feature_set``; the arm starts at the inverse kinematics of the first pose.
+
+    Raises
+    ------
+    RobotsError
+        The first pose is out of the arm's reach, or the camera does not see the gripper.
+    ServoError
+        A desired feature is behind the camera or outside the image.
+    """
+    dt = 1.0 / config.control_rate_hz
+    times = np.arange(desired.times_s[0], desired.times_s[-1] + config.settle_s + 1e-9, dt)
+    poses, apertures = desired.sample(times)
+    start = poses[0].copy()
+    if config.table_limit and config.controller != "ibvs":
+        # The arm starts where the table limit allows: a first pose below it is lifted.
+        guard = table_guard(arm, scene, config)
+        start[2, 3] += max(0.0, guard.floor_z_m + guard.margin_m - float(guard.heights_m(start).min()))
+    q0 = solve_tcp_pose(arm, start)
+    traj = feature_trajectory_from_poses(scene.camera, arm.point_set(feature_set), times, poses, apertures)
+    sim_config = SimulationConfig(noise_px=config.noise_px, drop_probability=config.drop_probability,
+                                  latency_s=config.latency_s, camera_rate_hz=config.camera_rate_hz,
+                                  seed=int(seed))
+    return simulate(_controller(arm, scene, feature_set, config), traj, q0, sim_config)
+
+
+def log_figures(log: SimulationLog, until_s: float | None = None) -> dict:
+    """The error, violation and timing figures of one servo log (the report's per-trial figures).
+
+    Errors are over the steps up to ``until_s`` (all steps when None): in a grasp trial, up to the
+    closing, since once the pinch closes the thumb-index geometry no longer describes a grasp pose.
+    Violations and step times are over every step.
+    """
+    mask = np.ones(len(log.time_s), dtype=bool) if until_s is None else log.time_s <= until_s
+    return dict(
+        feature_error_px_rms=log.feature_error_rms_px(mask),
+        orientation_error_deg_rms=float(np.sqrt(np.nanmean(log.orientation_error_deg[mask] ** 2))),
+        orientation_error_deg_max=float(np.nanmax(log.orientation_error_deg[mask])),
+        position_error_mm_rms=1000 * float(np.sqrt(np.nanmean(log.position_error_m[mask] ** 2))),
+        joint_limit_violations=int(log.joint_limit_violations), fov_violations=int(log.fov_violations),
+        step_time_us_median=1e6 * float(np.median(log.step_time_s)))
+
+
+def run_trial(seed: int, config: TrialConfig) -> list[TrialResult]:
+    """Run trial ``seed`` for every feature set; never raises for a trial's own problems.
+
+    Unexpected errors are caught too (the sweep goes on) and reported with their type and place.
+    """
+    try:
+        return [r.result for r in run_trial_record(seed, config)]
+    except Exception as exc:  # noqa: BLE001 - a sweep of thousands must not die on one trial
+        where = traceback.extract_tb(exc.__traceback__)[-1]
+        return _failed(seed, config.feature_sets,
+                       f"internal error {type(exc).__name__}: {exc} (at {where.filename}:{where.lineno})")
+
+
+def run_trials(seeds: Iterable[int], config: TrialConfig, executor: Executor | None = None,
+               progress: Callable[[int, int], None] | None = None, store=None) -> list[TrialResult]:
+    """Run many trials, on ``executor`` (any ``concurrent.futures.Executor``: a process pool, a
+    Dask ``Client.get_executor()``) or in this process when ``None``.
+
+    Parameters
+    ----------
+    seeds, config:
+        The trials: one per seed, each for every feature set of ``config``.
+    executor:
+        Where they run (``None``: here, one after the other).
+    progress:
+        ``progress(done, total)`` is called after each seed (seeds taken from ``store`` count as done).
+    store:
+        A :class:`servo.trial_store.TrialStore`: the feature sets of a seed it holds are not run again,
+        and each seed's results are added to it as soon as they come (a worker that died is not stored,
+        so that seed runs again next time).
+
+    Returns
+    -------
+    list of TrialResult
+        Sorted by seed, then feature set, whatever order the trials finish in.
+    """
+    seeds = [int(s) for s in seeds]
+    results: list[TrialResult] = []
+    todo: list[tuple[int, TrialConfig]] = []
+    for seed in seeds:
+        missing = store.missing(seed, config.feature_sets) if store is not None else config.feature_sets
+        if store is not None:
+            results.extend(store.stored(seed, config.feature_sets))
+        if missing:
+            todo.append((seed, config if missing == config.feature_sets
+                         else replace(config, feature_sets=missing)))
+    done = len(seeds) - len(todo)
+    if progress and done:
+        progress(done, len(seeds))
+    for seed_results, worker_ok in _run_all(todo, executor):
+        results.extend(seed_results)
+        if store is not None and worker_ok:
+            store.add(seed_results)
+        done += 1
+        if progress:
+            progress(done, len(seeds))
+    order = {fs: i for i, fs in enumerate(config.feature_sets)}
+    return sorted(results, key=lambda r: (r.seed, order.get(r.feature_set, 99)))
+
+
+def _run_all(todo: list[tuple[int, TrialConfig]], executor: Executor | None):
+    """Yield ``(results, worker_ok)`` per trial of ``todo`` as they finish; ``worker_ok`` is False when
+    the worker died (its seed is failed with the reason, but is worth running again)."""
+    if executor is None:
+        for seed, cfg in todo:
+            yield run_trial(seed, cfg), True
+        return
+    futures = {executor.submit(run_trial, seed, cfg): (seed, cfg) for seed, cfg in todo}
+    for future in as_completed(futures):
+        seed, cfg = futures[future]
+        try:
+            yield future.result(), True
+        except Exception as exc:  # noqa: BLE001 - a worker that died (memory, signal): the sweep goes on
+            yield _failed(seed, cfg.feature_sets, f"worker failed: {type(exc).__name__}: {exc}"), False

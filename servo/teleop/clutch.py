@@ -1,0 +1,40 @@
+"""The relative (clutched) master-slave mapping: the hand's motion, not its place, drives the gripper.
+
+Teleoperation consoles engage a clutch: at that moment the operator's hand pose is tied to the
+gripper's current pose, and from then on only the hand's motion is applied. With the desired TCP
+poses ``(R_i, p_i)`` of the absolute mapping (:mod:`servo.setup`: positions already scaled and turned
+into the robot's world) and the first tracked sample ``k``, the clutched poses on an anchor
+``(R_a, a)`` are
+
+.. math::
+
+    p'_i = a + (p_i - p_k), \\qquad R'_i = (R_i R_k^\\top)\\, R_a,
+
+so sample ``k`` lands exactly on the anchor, displacements keep the mapping's scale and rotation, and
+the hand's turns since ``k`` (expressed in the robot's world) turn the anchor. Any recording servoes
+from wherever the glove camera stood: only its motion has to fit the robot's workspace.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from ..errors import DesiredTrajectoryError
+from .desired import DesiredTrajectory
+
+
+def clutch_index(desired: DesiredTrajectory) -> int:
+    """The sample the clutch engages on: the first one tracked (not bridged or held), else the first."""
+    return next((i for i, s in enumerate(desired.sources) if s == "tracked"), 0)
+
+
+def clutched(desired: DesiredTrajectory, transform_anchor_to_world: np.ndarray) -> DesiredTrajectory:
+    """``desired`` with its poses re-anchored (module docstring) on a TCP pose (4, 4)."""
+    A = np.asarray(transform_anchor_to_world, dtype=float)
+    if A.shape != (4, 4) or not np.all(np.isfinite(A)):
+        raise DesiredTrajectoryError("the clutch anchor must be a finite 4x4 TCP pose")
+    k = clutch_index(desired)
+    p_k, R_k = desired.positions_m[k], desired.rotations[k]
+    positions = A[:3, 3] + (desired.positions_m - p_k)
+    rotations = np.einsum("nij,kj,kl->nil", desired.rotations, R_k, A[:3, :3])
+    return DesiredTrajectory(desired.times_s, positions, rotations, desired.apertures_m, desired.sources)

@@ -1,0 +1,498 @@
+"""From a posture track to the desired gripper trajectory and the desired image features s*(t).
+
+For each tracked frame, in the glove camera frame, with thumb tip ``m_T`` and index tip ``m_I``:
+
+* grasp point (the TCP origin): ``p = (m_T + m_I) / 2``;
+* closing axis (TCP y, the direction the fingers move along): ``y = (m_I - m_T) / |m_I - m_T|``;
+  while the tips are closer than the setup's ``axis_min_gap_m`` the whole grasp pose is held at its
+  last value and only the aperture follows (a closing pinch has no axis);
+* approach axis (TCP z): the palm normal ``Y_hand`` (the wrist rotation's second column, pointing out
+  of the palm) made orthogonal to ``y``; ``x = y × z``;
+* aperture: the gap between the two tip spheres, ``|m_I - m_T| - 2 r_tip`` plus a margin, scaled by
+  the mapping and clamped to the gripper's range.
+
+Positions go to the robot world by the setup's similarity (glove camera pose, then the master-slave
+mapping, :mod:`servo.setup`), orientations by its rotation. Frames that are not ok, isolated
+outliers and jumps (steps faster than the setup's speed limits) are *bridged*: replaced by a
+minimum-jerk blend ``sigma(tau) = 10 tau^3 - 15 tau^4 + 6 tau^5`` between the good samples on either
+side (positions linearly in sigma, rotations by slerp in sigma), stretched over the time the step
+needs at the speed limit, so the controller is never fed a step. Between frames the trajectory is a
+cubic Hermite spline (Catmull-Rom tangents) in position and aperture and a slerp in rotation.
+
+The desired features of a gripper point set (:class:`robots.feature_points.FeaturePointSet`) are the
+pixels of its points placed at the desired TCP pose, ``s* = (u_0, v_0, u_1, v_1, ...)``, and their rate
+``ds*/dt`` by central differences of the continuous trajectory.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+import numpy as np
+
+from handposture import so3
+from handposture.camera import PinholeCamera
+from handposture.model import HandModel
+from handposture.posture import rotation_angle_deg
+from handposture.so3 import slerp
+from handposture.track import TrackFrame
+
+from ..errors import DesiredTrajectoryError
+from .mapping import ServoSetup
+
+#: Labels of where each desired sample came from.
+SOURCES = ("tracked", "bridged", "held")
+
+#: Longest track (last time minus first) made into a trajectory unless told otherwise, seconds.
+MAX_TRACK_DURATION_S = 3600.0
+
+#: Largest median interval between frames, seconds: a slower track is most likely in milliseconds.
+MAX_MEDIAN_FRAME_INTERVAL_S = 1.0
+
+#: Times sampled at once by :meth:`DesiredTrajectory.sample` (bounds its temporaries).
+SAMPLE_CHUNK = 4096
+
+#: What to tell the user when a track's timing is refused.
+_TIMING_HINT = "check its 'time' fields (seconds), or pass --allow-long-track if the track is right"
+
+
+def check_track_timing(times_s: np.ndarray, max_duration_s: float | None = MAX_TRACK_DURATION_S,
+                       max_median_interval_s: float | None = MAX_MEDIAN_FRAME_INTERVAL_S,
+                       frame_numbers: Sequence[int] | None = None) -> None:
+    """Refuse a track whose frame times span more than ``max_duration_s`` or whose median frame
+    interval exceeds ``max_median_interval_s`` (``None`` skips a check). ``frame_numbers`` name the
+    frames in the message (default: their indices).
+
+    Raises
+    ------
+    DesiredTrajectoryError
+        Naming the duration (and the largest jump between frames) or the median interval.
+    """
+    times = np.asarray(times_s, dtype=float)
+    if times.size < 2:
+        return
+    steps = np.diff(times)
+    duration = float(times[-1] - times[0])
+    if max_duration_s is not None and duration > max_duration_s:
+        k = int(np.argmax(steps))
+        a, b = (k, k + 1) if frame_numbers is None else (frame_numbers[k], frame_numbers[k + 1])
+        raise DesiredTrajectoryError(
+            f"the track spans {duration:.6g} s, more than the {max_duration_s:g} s limit (the largest "
+            f"step is {steps[k]:.6g} s, between frames {a} and {b}); {_TIMING_HINT}")
+    median = float(np.median(steps))
+    if max_median_interval_s is not None and median > max_median_interval_s:
+        raise DesiredTrajectoryError(
+            f"the track's median frame interval is {median:.6g} s (under {1 / median:.3g} frames per "
+            f"second): its times look like milliseconds, not seconds; {_TIMING_HINT}")
+
+
+def min_jerk(tau: np.ndarray) -> np.ndarray:
+    """``sigma(tau) = 10 tau^3 - 15 tau^4 + 6 tau^5`` on [0, 1]; zero speed and acceleration at the ends."""
+    tau = np.clip(np.asarray(tau, dtype=float), 0.0, 1.0)
+    return tau**3 * (10 + tau * (-15 + 6 * tau))
+
+
+@dataclass(frozen=True)
+class GraspSample:
+    """The desired gripper state made from one tracked frame (robot world frame).
+
+    Attributes
+    ----------
+    position_m:
+        TCP origin (3,).
+    rotation:
+        TCP axes as columns (3, 3): x, y (closing), z (approach).
+    aperture_m:
+        Commanded gripper aperture (clamped to the gripper's range).
+    """
+
+    position_m: np.ndarray
+    rotation: np.ndarray
+    aperture_m: float
+
+
+def grasp_frame(thumb_tip_m: np.ndarray, index_tip_m: np.ndarray,
+                palm_normal: np.ndarray) -> tuple[np.ndarray, np.ndarray, float] | None:
+    """Grasp point, TCP axes and tip distance from the thumb and index tips and the palm normal.
+
+    All in one frame (the glove camera's, or the hand's). Returns ``(point (3,), rotation (3, 3)
+    with columns x, y = closing axis, z = approach, distance_m)``, or None when the tips coincide or
+    the palm normal is parallel to the closing axis.
+    """
+    gap = np.asarray(index_tip_m, dtype=float) - np.asarray(thumb_tip_m, dtype=float)
+    dist = float(np.linalg.norm(gap))
+    if not np.isfinite(dist) or dist < 1e-6:
+        return None
+    y = gap / dist
+    z = palm_normal - np.dot(palm_normal, y) * y
+    if np.linalg.norm(z) < 1e-6:
+        return None
+    z = z / np.linalg.norm(z)
+    point = (np.asarray(thumb_tip_m) + np.asarray(index_tip_m)) / 2
+    return point, np.column_stack([np.cross(y, z), y, z]), dist
+
+
+@dataclass(frozen=True)
+class HandGrasp:
+    """The grasp geometry of one tracked frame, in the hand frame, with the wrist pose.
+
+    Attributes
+    ----------
+    rotation, translation_m:
+        Wrist pose in the glove camera (``p_cam = R p_hand + t``).
+    point_hand_m:
+        Midpoint of the thumb and index tips, hand frame (3,).
+    gap_hand_m:
+        Vector from the thumb tip to the index tip, hand frame (3,).
+    weight:
+        1 when both tips were seen, lower when one was inferred (occluded).
+    """
+
+    rotation: np.ndarray
+    translation_m: np.ndarray
+    point_hand_m: np.ndarray
+    gap_hand_m: np.ndarray
+    weight: float
+
+
+#: Weight of a frame whose thumb or index tip was inferred rather than seen.
+OCCLUDED_WEIGHT = 0.1
+
+
+def hand_grasp(frame: TrackFrame) -> HandGrasp | None:
+    """The :class:`HandGrasp` of a frame, or None when it has no usable posture."""
+    if not frame.ok or frame.points_camera_m is None or frame.posture is None:
+        return None
+    R, t = frame.posture.wrist.rotation, frame.posture.wrist.translation_m
+    thumb, index = frame.points_camera_m[0, 3], frame.points_camera_m[1, 3]
+    if not np.all(np.isfinite(index - thumb)):
+        return None
+    weight = OCCLUDED_WEIGHT if ("thumb" in frame.occluded or "index" in frame.occluded) else 1.0
+    return HandGrasp(R, t, R.T @ ((thumb + index) / 2 - t), R.T @ (index - thumb), weight)
+
+
+def smooth_hand_grasps(times_s: np.ndarray, grasps: Sequence[HandGrasp | None],
+                       sigma_s: float, axis_sigma_s: float | None = None) -> list[HandGrasp | None]:
+    """Smooth the hand-frame grasp geometry over time (the wrist pose is kept as tracked).
+
+    The tracker's wrist pose is accurate, but each fingertip comes from one image cue whose depth
+    along the line of sight is ambiguous, so the thumb-index geometry is the noisy part. In the hand
+    frame it changes only as the fingers move, so it is replaced by a Gaussian-weighted mean over the
+    neighbouring tracked frames (standard deviation ``sigma_s``, cut at 4 sigma; frames with an
+    inferred tip count :data:`OCCLUDED_WEIGHT`):
+    ``x_i = sum_j w_j g(t_i - t_j) x_j / sum_j w_j g(t_i - t_j)``.
+    With ``axis_sigma_s`` the direction of the thumb-index gap (the closing axis) is averaged over
+    that longer window instead, the gap keeping the length of the ``sigma_s`` average: the fingers
+    hold a pinch's direction while the wrist moves, and each new viewpoint errs along another line
+    of sight, so a longer average cancels more of the depth error, while the aperture still follows
+    the pinch closely. ``sigma_s = 0`` returns the input.
+    """
+    if sigma_s <= 0:
+        return list(grasps)
+    idx = [i for i, g in enumerate(grasps) if g is not None]
+    if not idx:
+        return list(grasps)
+    t = np.asarray(times_s, dtype=float)[idx]
+    w0 = np.array([grasps[i].weight for i in idx])
+    raw_gaps = np.array([grasps[i].gap_hand_m for i in idx])
+    # Points and gaps share the short window's kernel: one pass over both.
+    pts, gaps = _windowed_means(t, w0, (np.array([grasps[i].point_hand_m for i in idx]), raw_gaps), sigma_s)
+    if axis_sigma_s is not None and axis_sigma_s > sigma_s:
+        (axes,) = _windowed_means(t, w0, (raw_gaps,), axis_sigma_s)
+        norm = np.linalg.norm(axes, axis=1, keepdims=True)
+        gaps = np.where(norm > 1e-9, axes / np.maximum(norm, 1e-12), 0.0) * np.linalg.norm(gaps, axis=1,
+                                                                                          keepdims=True)
+    out = list(grasps)
+    for k, i in enumerate(idx):
+        g = grasps[i]
+        out[i] = HandGrasp(g.rotation, g.translation_m, pts[k], gaps[k], g.weight)
+    return out
+
+
+def _windowed_means(t: np.ndarray, w0: np.ndarray, arrays: tuple[np.ndarray, ...],
+                    sigma_s: float) -> list[np.ndarray]:
+    """Gaussian-weighted means of each of ``arrays`` (each (N, d)) at times ``t`` with weights ``w0``,
+    the kernel computed once for all of them.
+
+    The kernel is cut at 4 sigma (weights below e^-8 of the centre's), so a long track costs
+    O(N w) for a window of w frames, not an N x N matrix.
+    """
+    lo = np.searchsorted(t, t - 4 * sigma_s, side="left")
+    hi = np.searchsorted(t, t + 4 * sigma_s, side="right")
+    outs = [np.empty_like(a) for a in arrays]
+    for k in range(len(t)):
+        w = w0[lo[k]:hi[k]] * np.exp(-0.5 * ((t[lo[k]:hi[k]] - t[k]) / sigma_s) ** 2)
+        w /= w.sum()
+        for a, out in zip(arrays, outs, strict=True):
+            out[k] = w @ a[lo[k]:hi[k]]
+    return outs
+
+
+def hold_closing_axis(grasps: Sequence[HandGrasp | None], min_gap_m: float) -> list[HandGrasp | None]:
+    """Hold the grasp pose of the last frame whose tips were ``min_gap_m`` apart or more.
+
+    As a pinch closes, the thumb and index tips meet and the direction between them stops being a
+    grasp axis (with a tracker's centimetre of depth error it can swing by any angle), and the hand
+    turns little. For frames whose tip gap is shorter, the wrist pose, grasp point and axis direction
+    of the last wider frame are kept (the next wider one before the first) with the frame's own gap
+    length: the gripper closes where the pinch began to close.
+    """
+    out = list(grasps)
+    wide = [i for i, g in enumerate(grasps) if g is not None and np.linalg.norm(g.gap_hand_m) >= min_gap_m]
+    if not wide or min_gap_m <= 0:
+        return out
+    last_wide = wide[0]  # before the first wide frame: the next one
+    for i, g in enumerate(grasps):
+        if g is None:
+            continue
+        if np.linalg.norm(g.gap_hand_m) >= min_gap_m:
+            last_wide = i
+            continue
+        ref = grasps[last_wide]
+        direction = ref.gap_hand_m / np.linalg.norm(ref.gap_hand_m)
+        out[i] = HandGrasp(ref.rotation, ref.translation_m, ref.point_hand_m,
+                           direction * np.linalg.norm(g.gap_hand_m), g.weight)
+    return out
+
+
+def grasp_sample_from_hand(grasp: HandGrasp, model: HandModel, setup: ServoSetup,
+                           transform_handcam_to_robot: tuple[np.ndarray, np.ndarray],
+                           aperture_range_m: tuple[float, float]) -> GraspSample | None:
+    """The desired gripper state of a :class:`HandGrasp` (module docstring), or None if degenerate."""
+    M, R_map = transform_handcam_to_robot
+    R, t = grasp.rotation, grasp.translation_m
+    point_cam = R @ grasp.point_hand_m + t
+    half = 0.5 * (R @ grasp.gap_hand_m)
+    found = grasp_frame(point_cam - half, point_cam + half, R[:, 1])
+    if found is None:
+        return None
+    _, R_cam, dist = found
+    position = M[:3, :3] @ point_cam + M[:3, 3]
+    aperture = setup.scale * (dist - 2 * model.tip_radius_m + setup.aperture_margin_m)
+    aperture = float(np.clip(aperture, aperture_range_m[0], aperture_range_m[1]))
+    return GraspSample(position, R_map @ R_cam, aperture)
+
+
+def grasp_sample(frame: TrackFrame, model: HandModel, setup: ServoSetup,
+                 transform_handcam_to_robot: tuple[np.ndarray, np.ndarray],
+                 aperture_range_m: tuple[float, float]) -> GraspSample | None:
+    """The desired gripper state of one frame (no smoothing), or None when it has no usable posture."""
+    grasp = hand_grasp(frame)
+    if grasp is None:
+        return None
+    return grasp_sample_from_hand(grasp, model, setup, transform_handcam_to_robot, aperture_range_m)
+
+
+@dataclass(frozen=True)
+class DesiredTrajectory:
+    """Desired TCP poses and apertures at the frame times of a track, with their provenance.
+
+    Attributes
+    ----------
+    times_s:
+        Shape (N,), increasing.
+    positions_m:
+        TCP origins in the robot world, (N, 3).
+    rotations:
+        TCP axes in the robot world, (N, 3, 3).
+    apertures_m:
+        Gripper apertures, (N,).
+    sources:
+        Per sample, one of :data:`SOURCES`.
+    """
+
+    times_s: np.ndarray
+    positions_m: np.ndarray
+    rotations: np.ndarray
+    apertures_m: np.ndarray
+    sources: tuple[str, ...]
+
+    def __post_init__(self):
+        n = np.shape(self.times_s)[0] if np.ndim(self.times_s) == 1 else -1
+        shapes = {"times_s": (n,), "positions_m": (n, 3), "rotations": (n, 3, 3), "apertures_m": (n,)}
+        for name, shape in shapes.items():
+            value = np.array(getattr(self, name), dtype=float)
+            if value.shape != shape or n < 1:
+                raise DesiredTrajectoryError(f"{name} must have shape {shape}, got {value.shape}")
+            value.setflags(write=False)
+            object.__setattr__(self, name, value)
+        if len(self.sources) != n or any(s not in SOURCES for s in self.sources):
+            raise DesiredTrajectoryError(f"sources must be {n} labels among {SOURCES}")
+        if n > 1 and np.any(np.diff(self.times_s) <= 0):
+            raise DesiredTrajectoryError("times_s must increase strictly")
+
+    @property
+    def duration_s(self) -> float:
+        return float(self.times_s[-1] - self.times_s[0])
+
+    def sample(self, times_s: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """TCP poses (M, 4, 4) and apertures (M,) at times (M,), clamped to the trajectory's span.
+
+        Cubic Hermite with Catmull-Rom tangents in position and aperture, slerp in rotation.
+        """
+        t = np.clip(np.atleast_1d(np.asarray(times_s, dtype=float)), self.times_s[0], self.times_s[-1])
+        T = np.empty((t.size, 4, 4))
+        T[:] = np.eye(4)
+        apertures = np.empty(t.size)
+        if self.times_s.size == 1:
+            T[:, :3, :3] = self.rotations[0]
+            T[:, :3, 3] = self.positions_m[0]
+            apertures[:] = self.apertures_m[0]
+            return T, apertures
+        values = np.column_stack([self.positions_m, self.apertures_m])  # (N, 4)
+        # Catmull-Rom tangents (one-sided at the ends), per unit time.
+        tangents = np.gradient(values, self.times_s, axis=0)
+        steps = so3.log(np.swapaxes(self.rotations[:-1], -1, -2) @ self.rotations[1:])  # (N - 1, 3)
+        for start in range(0, t.size, SAMPLE_CHUNK):
+            part = slice(start, start + SAMPLE_CHUNK)
+            T[part, :3, :3], T[part, :3, 3], apertures[part] = self._sample_chunk(t[part], values, tangents,
+                                                                                  steps)
+        return T, apertures
+
+    def _sample_chunk(self, t: np.ndarray, values: np.ndarray, tangents: np.ndarray,
+                      steps: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Rotations (M, 3, 3), positions (M, 3) and apertures (M,) at clamped times ``t`` (M,).
+
+        ``steps`` (N - 1, 3) are the knot intervals' rotation vectors ``log(R_k^T R_{k+1})``.
+        """
+        n = self.times_s.size
+        k = np.clip(np.searchsorted(self.times_s, t, side="right") - 1, 0, n - 2)
+        t0, t1 = self.times_s[k], self.times_s[k + 1]
+        h = t1 - t0
+        tau = (t - t0) / h
+        h00 = 2 * tau**3 - 3 * tau**2 + 1
+        h10 = tau**3 - 2 * tau**2 + tau
+        h01 = -2 * tau**3 + 3 * tau**2
+        h11 = tau**3 - tau**2
+        out = (h00[:, None] * values[k] + (h10 * h)[:, None] * tangents[k]
+               + h01[:, None] * values[k + 1] + (h11 * h)[:, None] * tangents[k + 1])
+        # slerp between knots k and k + 1, R_k exp(tau log(R_k^T R_{k+1})), one log per knot interval.
+        rotations = self.rotations[k] @ so3.exp(tau[:, None] * steps[k])
+        # The cubic may overshoot between knots: the aperture stays within the knots' range.
+        return rotations, out[:, :3], np.clip(out[:, 3], self.apertures_m.min(), self.apertures_m.max())
+
+
+def _step_too_fast(a: GraspSample, b: GraspSample, dt: float, setup: ServoSetup) -> bool:
+    dp = float(np.linalg.norm(b.position_m - a.position_m))
+    dth = float(np.radians(rotation_angle_deg(a.rotation, b.rotation)))
+    return dp > setup.max_speed_m_s * dt + 1e-9 or dth > setup.max_angular_speed_rad_s * dt + 1e-9
+
+
+def _blend_time(a: GraspSample, b: GraspSample, setup: ServoSetup) -> float:
+    """Time a minimum-jerk blend from a to b needs at the speed limits (its peak speed is 15/8 the mean)."""
+    dp = float(np.linalg.norm(b.position_m - a.position_m))
+    dth = float(np.radians(rotation_angle_deg(a.rotation, b.rotation)))
+    return 1.875 * max(dp / setup.max_speed_m_s, dth / setup.max_angular_speed_rad_s)
+
+
+def desired_from_track(frames: Sequence[TrackFrame], model: HandModel, setup: ServoSetup,
+                       aperture_range_m: tuple[float, float],
+                       hand_camera: PinholeCamera | None = None, confirm: int = 3,
+                       check_timing: bool = True) -> DesiredTrajectory:
+    """The desired gripper trajectory of a posture track (see the module docstring).
+
+    Parameters
+    ----------
+    frames:
+        The track, in frame order.
+    aperture_range_m:
+        The gripper's ``(min, max)`` aperture.
+    hand_camera:
+        The glove camera; its ``camera_pose`` (if any) places it in the operator's world, otherwise
+        the setup's default pose is used.
+    confirm:
+        A fast step is a jump to a new place when the next ``confirm`` tracked samples stay there;
+        otherwise the fast samples are outliers, dropped and bridged.
+    check_timing:
+        Refuse a track longer than :data:`MAX_TRACK_DURATION_S` or with a median frame interval above
+        :data:`MAX_MEDIAN_FRAME_INTERVAL_S` (:func:`check_track_timing`).
+
+    Raises
+    ------
+    DesiredTrajectoryError
+        If the track has no frame with a usable posture, or its timing is refused.
+    """
+    if not frames:
+        raise DesiredTrajectoryError("the track is empty; track a glove video first (handservo track)")
+    times = np.array([f.time_s if np.isfinite(f.time_s) else f.frame / 30.0 for f in frames])
+    if np.any(np.diff(times) <= 0):
+        raise DesiredTrajectoryError("frame times of the track do not increase; check its 'time' fields")
+    if check_timing:
+        check_track_timing(times, frame_numbers=[f.frame for f in frames])
+    mapping = setup.transform_handcam_to_robot(hand_camera)
+    grasps = hold_closing_axis([hand_grasp(f) for f in frames], setup.axis_min_gap_m)
+    grasps = smooth_hand_grasps(times, grasps, setup.hand_smoothing_s, setup.axis_smoothing_s)
+    samples = [None if g is None else grasp_sample_from_hand(g, model, setup, mapping, aperture_range_m)
+               for g in grasps]
+    good = [i for i, s in enumerate(samples) if s is not None]
+    if not good:
+        reasons = sorted({f.reason or "no thumb/index tips" for f in frames})
+        raise DesiredTrajectoryError(
+            f"no frame of the track has a usable hand posture ({len(frames)} frames; reasons: "
+            f"{'; '.join(reasons[:3])}); check the video, calibration and hand model")
+    # 1. Outliers and jumps, by the speed limits against the last accepted sample. Between two
+    # consecutive frames the step's mean speed is checked; across a gap, the minimum-jerk blend that
+    # will bridge it (its peak speed is 15/8 its mean) must keep under the limits.
+    def too_fast(a: int, b: int) -> bool:
+        if b == a + 1:
+            return _step_too_fast(samples[a], samples[b], times[b] - times[a], setup)
+        return _blend_time(samples[a], samples[b], setup) > times[b] - times[a] + 1e-12
+
+    accepted = [good[0]]
+    bridge_until = {}  # accepted sample after a jump -> the sample the blend starts from
+    k = 1
+    while k < len(good):
+        i, last = good[k], accepted[-1]
+        if not too_fast(last, i):
+            accepted.append(i)
+            k += 1
+            continue
+        # Fast step: outliers if the following samples come back, a jump if they stay.
+        back = [j for j in good[k + 1:k + 1 + confirm] if not too_fast(last, j)]
+        if back:
+            k = good.index(back[0])  # drop the outliers before the return
+            continue
+        # A jump: blend from `last` to the first sample far enough in time for the blend to keep
+        # under the limits (at the end of the track, the last sample).
+        later = [j for j in good[k:]
+                 if times[j] - times[last] >= _blend_time(samples[last], samples[j], setup)]
+        target = later[0] if later else good[-1]
+        bridge_until[target] = last
+        accepted.append(target)
+        k = good.index(target) + 1
+    # 2. Fill every frame: accepted samples as tracked, gaps bridged (or held at the ends / long gaps).
+    n = len(frames)
+    pos = np.zeros((n, 3))
+    rot = np.zeros((n, 3, 3))
+    ap = np.zeros(n)
+    src = ["held"] * n
+    for i in accepted:
+        sample = samples[i]
+        pos[i], rot[i], ap[i], src[i] = sample.position_m, sample.rotation, sample.aperture_m, "tracked"
+    first, last = accepted[0], accepted[-1]
+    pos[:first], rot[:first], ap[:first] = pos[first], rot[first], ap[first]
+    pos[last + 1:], rot[last + 1:], ap[last + 1:] = pos[last], rot[last], ap[last]
+    for a, b in zip(accepted[:-1], accepted[1:], strict=True):
+        if b == a + 1:
+            continue
+        inner = np.arange(a + 1, b)
+        gap = times[b] - times[a]
+        is_jump = bridge_until.get(b) == a
+        if gap > setup.max_gap_s and not is_jump:
+            # Too long to interpolate: hold the last pose, then blend over the last max_gap_s (or
+            # the longer time the blend needs to keep under the speed limits).
+            duration = min(gap, max(setup.max_gap_s, _blend_time(samples[a], samples[b], setup)))
+            start = times[b] - duration
+            tau = np.clip((times[inner] - start) / max(duration, 1e-9), 0, 1)
+            label = np.where(times[inner] < start, "held", "bridged")
+        else:
+            tau = (times[inner] - times[a]) / gap
+            label = np.full(inner.size, "bridged")
+        sigma = min_jerk(tau)
+        pos[inner] = pos[a] + sigma[:, None] * (pos[b] - pos[a])
+        rot[inner] = slerp(rot[a], rot[b], sigma)
+        ap[inner] = ap[a] + sigma * (ap[b] - ap[a])
+        for j, lab in zip(inner, label, strict=True):
+            src[j] = str(lab)
+    return DesiredTrajectory(times, pos, rot, ap, tuple(src))
