@@ -11,7 +11,9 @@ from robots.scene import default_scene
 from servo.control.controller import QPController
 from servo.control.features import GripperPointFeatures
 from servo.control.ibvs import IBVSController
+from servo.control.qp import Solution
 from servo.control.state import SolveStatus
+from servo.control.tasks import DampingTask, Objective, PostureTask
 from servo.errors import ControllerConfigError, UnknownSolverError
 
 DT = 0.01
@@ -48,7 +50,8 @@ def test_inactive_limits_give_the_least_squares_solution(setup, solver):
     # Closed form of  |J q̇ - b|² + w_p |q̇ - k (q_ref - q)|² + w_d |q̇|²  (weights of the default tasks).
     J = ctrl.features.jacobian_px
     b = s_dot - 10.0 * (ctrl.features.s_px - s_star)
-    _, posture, damping = ctrl.tasks
+    posture = next(task for task in ctrl.tasks if isinstance(task, PostureTask))
+    damping = next(task for task in ctrl.tasks if isinstance(task, DampingTask))
     H = J.T @ J + (posture.weight + damping.weight) * np.eye(7)
     expected = np.linalg.solve(H, J.T @ b + posture.weight * posture.gain * (arm.q_rest - q))
     # OSQP (first order) is looser in the low-weight null-space direction than the active-set DAQP.
@@ -93,7 +96,7 @@ def test_infeasible_fov_is_relaxed_then_stopped(setup):
     out = ctrl.step(q, None, _target(setup))
     assert out.status == SolveStatus.RELAXED_FOV
     assert np.all(np.isfinite(out.q_dot))
-    ctrl.backend.solve = lambda *args: None            # a back end that always fails
+    ctrl.backend.solve = lambda problem: Solution(None, "failed", False)   # a back end that always fails
     out = ctrl.step(q, None, _target(setup))
     assert out.status == SolveStatus.STOPPED
     np.testing.assert_array_equal(out.q_dot, 0.0)
@@ -152,3 +155,46 @@ def test_ibvs_is_the_pseudo_inverse_law(setup):
     expected = np.linalg.pinv(f.jacobian_px) @ (s_dot - 5.0 * (f.s_px - s_star))
     np.testing.assert_allclose(out.q_dot, expected, rtol=1e-8, atol=1e-10)
     assert out.status == SolveStatus.UNCONSTRAINED
+
+
+@pytest.mark.parametrize("solver", ["osqp", "daqp", "qpsolvers:daqp"])
+def test_every_back_end_returns_a_frozen_solution(setup, solver):
+    import dataclasses
+
+    from servo.control.qp import INF, Problem, QPBackend, make_backend
+
+    backend = make_backend(solver)
+    assert isinstance(backend, QPBackend)
+    # min ½ |x|² - x_0  s.t.  -1 <= x <= 1, x_0 + x_1 <= 0.5: the solution is (0.75, -0.25).
+    P, c = np.eye(2), np.array([-1.0, 0.0])
+    A = np.array([[1.0, 1.0]])
+    problem = Problem(P, c, A, np.array([-1.0, -1.0, -INF]), np.array([1.0, 1.0, 0.5]))
+    solution = backend.solve(problem)
+    assert solution.found and isinstance(solution.status, str) and solution.status
+    np.testing.assert_allclose(solution.x, [0.75, -0.25], atol=1e-4)
+    with pytest.raises(dataclasses.FrozenInstanceError):
+        solution.found = False
+    infeasible = Problem(P, c, A, np.array([-1.0, -1.0, 3.0]), np.array([1.0, 1.0, 4.0]))  # x_0 + x_1 <= 2
+    failed = backend.solve(infeasible)
+    assert not failed.found and failed.x is None
+
+
+def test_tasks_give_objectives_and_limits_give_bounds_of_one_shape(setup):
+    ctrl = _controller(setup)
+    arm, _ = setup
+    ctrl.set_state(np.array(arm.q_rest), None, _target(setup, dq=np.full(7, 0.01)), None)
+    total_H, total_c = np.zeros((7, 7)), np.zeros(7)
+    for task in ctrl.tasks:
+        objective = task.compute_qp_objective(ctrl.state)
+        assert isinstance(objective, Objective)
+        assert objective.H.shape == (7, 7) and objective.c.shape == (7,)
+        total_H += objective.H
+        total_c += objective.c
+    ctrl.build()
+    np.testing.assert_allclose(ctrl.P, total_H, rtol=1e-15, atol=0)
+    np.testing.assert_allclose(ctrl.c, total_c, rtol=1e-15, atol=1e-300)
+    for limit in ctrl.limits:
+        A, lower, upper = limit.compute_bounds(ctrl.state)
+        rows = limit.rows(7)
+        assert (A is None) == limit.is_box
+        assert lower.shape == upper.shape == (rows,) and np.all(lower <= upper)

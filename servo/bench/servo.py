@@ -26,7 +26,7 @@ from robots.scene import default_scene
 from ..control.controller import QPController
 from ..control.features import GripperPointFeatures, feature_trajectory_from_poses
 from ..control.ibvs import IBVSController
-from ..control.qp_backends import available_backends
+from ..control.qp import available_backends
 from ..control.simulation import SimulationConfig, SimulationLog, simulate
 
 FEATURE_SETS = ("2", "3", "4")

@@ -11,7 +11,7 @@ from tqdm import tqdm
 from handposture.atomic import atomic_open
 from robots.arm import load_arm
 
-from ..control.qp_backends import make_backend
+from ..control.qp import make_backend
 from ..errors import UsageError
 from ..experiments.executors import WORKER_TIMEOUT_S, trial_executor
 from ..experiments.report import json_safe, summarize

@@ -1,7 +1,7 @@
 """The visual servo controller as a quadratic program, in the style of pink.
 
 At each step, with the state ``q``, measured features ``s``, desired ``s*`` and rate ``ṡ*``
-(:class:`~servo.controller_state.ControlState`), the controller solves
+(:class:`~servo.control.state.ControlState`), the controller solves
 
 .. math::
 
@@ -10,11 +10,13 @@ At each step, with the state ``q``, measured features ``s``, desired ``s*`` and 
     \\quad lb \\le \\dot q \\le ub
 
 where the default tasks are the feature task (``J = ds/dq``, ``b = ṡ* - λ (s - s*)``), a low-weight
-posture task and damping, and the default limits are joint velocity, joint position over the next
-step, and the field of view over the next step. Tasks give ``(H, c)``, limits give bounds; the
-controller only adds them up (:meth:`QPController.build`), and hands them to a back end
-(:mod:`servo.qp_backends`; OSQP kept between steps by default). :meth:`QPController.problem` returns the
-same QP as a :class:`qpsolvers.Problem`.
+posture task and damping (:mod:`servo.control.tasks`), and the default limits are joint velocity, joint
+position over the next step, and the field of view over the next step (:mod:`servo.control.limits`).
+Tasks give an :class:`~servo.control.tasks.Objective` ``(H, c)``, limits give
+:class:`~servo.control.limits.Bounds`; the controller only adds them up (:meth:`QPController.build`)
+into a :class:`~servo.control.qp.Problem`, and hands it to a back end (:mod:`servo.control.qp`; OSQP
+kept between steps by default), which returns a :class:`~servo.control.qp.Solution`.
+:meth:`QPController.problem` returns the same QP as a :class:`qpsolvers.Problem`.
 
 Safe fallbacks, never an exception in the loop: if the solve fails or the QP is infeasible, the
 soft limits (the field of view) are relaxed and the QP solved again (status ``relaxed_fov``); if that
@@ -28,9 +30,9 @@ fails too the command is zero velocity (``stopped``). The status is returned wit
 
 from __future__ import annotations
 
-import inspect
 import operator
 import time
+from collections.abc import Iterable
 
 import numpy as np
 import qpsolvers
@@ -38,17 +40,9 @@ import qpsolvers
 from ..errors import ControllerConfigError, FeatureVisibilityError
 from .features import GripperPointFeatures
 from .limits import ConfigurationLimit, FieldOfViewLimit, Limit, TableLimit, VelocityLimit
-from .qp_backends import INF, make_backend, to_problem
+from .qp import INF, Problem, make_backend
 from .state import ControlOutput, ControlState, SolveStatus
-from .tasks import DampingTask, FeatureTask, PostureTask
-
-
-def _accepts_out(method) -> bool:
-    """Whether a task's or limit's method takes an ``out`` argument (buffers to write into)."""
-    try:
-        return "out" in inspect.signature(method).parameters
-    except (TypeError, ValueError):
-        return False
+from .tasks import DampingTask, FeatureTask, PostureTask, Task
 
 
 class QPController:
@@ -59,9 +53,9 @@ class QPController:
     features:
         The gripper feature model (arm, robot camera, point set).
     tasks:
-        Objects with ``compute_qp_objective(state) -> (H, c)`` (``H`` a matrix or a scalar times I).
+        :class:`~servo.control.tasks.Task` objects; their objectives are added in this order.
     limits:
-        :class:`~servo.limits.Limit` objects.
+        :class:`~servo.control.limits.Limit` objects.
     dt_s:
         Control period, seconds.
     solver:
@@ -70,12 +64,12 @@ class QPController:
         Keyword options passed to the back end.
     """
 
-    def __init__(self, features: GripperPointFeatures, tasks, limits, dt_s: float, solver: str = "osqp",
-                 solver_options: dict | None = None):
+    def __init__(self, features: GripperPointFeatures, tasks: Iterable[Task], limits: Iterable[Limit],
+                 dt_s: float, solver: str = "osqp", solver_options: dict | None = None):
         if not dt_s > 0:
             raise ControllerConfigError(f"control period dt_s must be positive, got {dt_s}")
         self.features = features
-        self.tasks = list(tasks)
+        self.tasks: list[Task] = list(tasks)
         self.limits: list[Limit] = list(limits)
         self.state = ControlState(features, dt_s)
         self.backend = make_backend(solver, **(solver_options or {}))
@@ -83,20 +77,15 @@ class QPController:
         nq = features.nq
         self._box = [lim for lim in self.limits if lim.is_box]
         self._rows = [lim for lim in self.limits if not lim.is_box]
-        sizes = [lim.rows(nq) for lim in self._rows]
         self._slices = []
         start = 0
-        for size in sizes:
-            self._slices.append(slice(start, start + size))
-            start += size
+        for lim in self._rows:
+            self._slices.append(slice(start, start + lim.rows(nq)))
+            start += lim.rows(nq)
         m = start
-        self._soft = np.zeros(m, dtype=bool)
-        for lim, sl in zip(self._rows, self._slices, strict=True):
-            self._soft[sl] = lim.soft
         #: Objective ``½ q̇ᵀ P q̇ + cᵀ q̇`` of the last :meth:`build`.
         self.P = np.zeros((nq, nq))
         self.c = np.zeros(nq)
-        self._diag = self.P.reshape(-1)[:: nq + 1]           # writable view of P's diagonal
         #: Rows ``A`` (m, nq) of the non-box limits, stacked. With a single such limit (the default:
         #: the field of view) it is that limit's own matrix after :meth:`build` (the image Jacobian
         #: buffer, no copy): read it, do not write it.
@@ -106,19 +95,12 @@ class QPController:
         self.u = np.zeros(nq + m)
         self.lb, self.ub = self.l[:nq], self.u[:nq]
         self.lower, self.upper = self.l[nq:], self.u[nq:]
-        self._soft = np.concatenate([np.zeros(nq, dtype=bool), self._soft])
+        self._soft = np.zeros(nq + m, dtype=bool)
+        for lim, sl in zip(self._rows, self._slices, strict=True):
+            self._soft[nq + sl.start:nq + sl.stop] = lim.soft
         self._zero = np.zeros(nq)
         self._zero_rate = np.zeros(features.size)
-        self._matrix_tasks = []
-        self._scalar_tasks = []
-        for task in self.tasks:
-            H, _ = task.compute_qp_objective(self.state)
-            (self._scalar_tasks if np.ndim(H) == 0 else self._matrix_tasks).append(task)
-        # Pieces that can be written straight into the QP buffers (an ``out`` argument) are.
-        self._first_task_out = (bool(self._matrix_tasks)
-                                and _accepts_out(self._matrix_tasks[0].compute_qp_objective))
-        self._row_out = [(self.lower[sl], self.upper[sl]) if _accepts_out(lim.compute_bounds) else None
-                         for lim, sl in zip(self._rows, self._slices, strict=True)]
+        self._row_out = [(self.lower[sl], self.upper[sl]) for sl in self._slices]
         self._single_row_limit = len(self._rows) == 1
 
     @classmethod
@@ -127,12 +109,16 @@ class QPController:
                 fov_margin_px: float = 20.0, solver: str = "osqp", solver_options: dict | None = None,
                 q_ref: np.ndarray | None = None, table: TableLimit | None = None) -> QPController:
         """The controller of the issue: feature + posture + damping tasks; velocity, position, FoV limits
-        (and the ``table`` limit, when given)."""
+        (and the ``table`` limit, when given).
+
+        The two regularising tasks come first: the sum of the objectives is the same in any order up to
+        rounding, and this order rounds as the controller always has (``P = H_feature + 2 (w_p + w_d) I``).
+        """
         arm = features.arm
-        tasks = [FeatureTask(gain=gain),
-                 PostureTask(arm.q_rest if q_ref is None else q_ref, gain=posture_gain,
+        tasks = [PostureTask(arm.q_rest if q_ref is None else q_ref, gain=posture_gain,
                              weight=posture_weight),
-                 DampingTask(damping)]
+                 DampingTask(damping),
+                 FeatureTask(gain=gain)]
         limits = [VelocityLimit(arm.limits.velocity_rad_s),
                   ConfigurationLimit(arm.limits.lower_rad, arm.limits.upper_rad),
                   FieldOfViewLimit(features.camera, features.n_points, margin_px=fov_margin_px)]
@@ -154,89 +140,88 @@ class QPController:
         st.s_star_dot_px_s = self._zero_rate if s_star_dot_px_s is None else s_star_dot_px_s
 
     def build(self) -> None:
-        """Add up the tasks' ``(H, c)`` and the limits' bounds into the controller's QP buffers.
+        """Add up the tasks' objectives and the limits' bounds into the controller's QP buffers.
 
-        ``P = Σ H_k`` (scalar ``H_k`` meaning ``H_k I``), ``c = Σ c_k``; box limits are intersected,
-        ``lb = max_j l_j``, ``ub = min_j u_j`` (where they cross, e.g. a joint already past its limit,
-        both are set to their mean); the other limits fill their rows of ``A``, ``lower``, ``upper``.
+        ``P = Σ H_k``, ``c = Σ c_k``; box limits are intersected, ``lb = max_j l_j``,
+        ``ub = min_j u_j`` (where they cross, e.g. a joint already past its limit, both are set to
+        their mean); the other limits fill their rows of ``A``, ``lower``, ``upper``.
         """
-        st = self.state
-        P, c = self.P, self.c
-        if self._matrix_tasks:
-            if self._first_task_out:
-                self._matrix_tasks[0].compute_qp_objective(st, out=(P, c))
-            else:
-                H, g = self._matrix_tasks[0].compute_qp_objective(st)
-                P[:] = H
-                c[:] = g
-            for task in self._matrix_tasks[1:]:
-                H, g = task.compute_qp_objective(st)
-                P += H
-                c += g
-        else:
+        self._add_objectives()
+        self._intersect_boxes()
+        self._stack_rows()
+
+    def _add_objectives(self) -> None:
+        st, P, c = self.state, self.P, self.c
+        if not self.tasks:
             P[:] = 0.0
             c[:] = 0.0
-        diag = 0.0
-        for task in self._scalar_tasks:
+            return
+        H, g = self.tasks[0].compute_qp_objective(st)
+        P[:] = H
+        c[:] = g
+        for task in self.tasks[1:]:
             H, g = task.compute_qp_objective(st)
-            diag += H
-            if not (isinstance(g, float) and g == 0.0):
-                c += g
-        self._diag += diag
-        lb, ub = self.lb, self.ub
-        if self._box:
-            _, lo, hi = self._box[0].compute_bounds(st)
-            if len(self._box) == 1:
-                lb[:] = lo
-                ub[:] = hi
-            for lim in self._box[1:]:
-                _, lo_k, hi_k = lim.compute_bounds(st)
-                np.maximum(lo, lo_k, out=lb)
-                np.minimum(hi, hi_k, out=ub)
-                lo, hi = lb, ub
-            if min(map(operator.sub, ub.tolist(), lb.tolist())) < 0.0:     # any lb > ub (cheap test)
-                bad = lb > ub
-                mid = 0.5 * (lb[bad] + ub[bad])
-                lb[bad] = mid
-                ub[bad] = mid
-        else:
+            P += H
+            c += g
+
+    def _intersect_boxes(self) -> None:
+        st, lb, ub = self.state, self.lb, self.ub
+        if not self._box:
             lb[:] = -INF
             ub[:] = INF
+            return
+        _, lo, hi = self._box[0].compute_bounds(st)
+        if len(self._box) == 1:
+            lb[:] = lo
+            ub[:] = hi
+        for lim in self._box[1:]:
+            _, lo_k, hi_k = lim.compute_bounds(st)
+            np.maximum(lo, lo_k, out=lb)
+            np.minimum(hi, hi_k, out=ub)
+            lo, hi = lb, ub
+        if min(map(operator.sub, ub.tolist(), lb.tolist())) < 0.0:     # any lb > ub (cheap test)
+            bad = lb > ub
+            mid = 0.5 * (lb[bad] + ub[bad])
+            lb[bad] = mid
+            ub[bad] = mid
+
+    def _stack_rows(self) -> None:
         for lim, sl, out in zip(self._rows, self._slices, self._row_out, strict=True):
-            if out is None:
-                A, lo, hi = lim.compute_bounds(st)
-                self.lower[sl] = lo
-                self.upper[sl] = hi
-            else:
-                A, _, _ = lim.compute_bounds(st, out=out)
+            A = lim.compute_bounds(self.state, out=out).A
             if self._single_row_limit:
                 self.A = A                    # the limit's matrix itself (no copy; read-only use)
             else:
                 self.A[sl] = A
 
+    def qp(self) -> Problem:
+        """The QP of the current state (call :meth:`build` first); its arrays are the controller's."""
+        return Problem(self.P, self.c, self.A, self.l, self.u)
+
     def problem(self) -> qpsolvers.Problem:
         """The QP of the current state as a :class:`qpsolvers.Problem` (call :meth:`build` first)."""
-        return to_problem(self.P, self.c, self.A, self.l, self.u)
+        return self.qp().to_qpsolvers()
 
     # ------------------------------------------------------------------ solving
     def solve(self) -> tuple[np.ndarray, SolveStatus, float]:
         """Solve the built QP with the fallbacks of the module docstring: ``(q̇, status, solve seconds)``."""
         t0 = time.perf_counter()
-        x = self.backend.solve(self.P, self.c, self.A, self.l, self.u)
-        if x is not None:
+        solution = self.backend.solve(self.qp())
+        if solution.found:
             # The box rows (joint velocity and position limits) hold only to the solver's tolerance
             # (OSQP: ~1e-6 rad past a joint limit); clipping onto the box makes them exact.
-            np.maximum(x, self.lb, out=x)                   # x is the back end's fresh array
+            x = solution.x                                  # the back end's fresh array
+            np.maximum(x, self.lb, out=x)
             np.minimum(x, self.ub, out=x)
             return x, SolveStatus.SOLVED, time.perf_counter() - t0
         if self._soft.any():
             lower, upper = self.l.copy(), self.u.copy()
             lower[self._soft] = -INF
             upper[self._soft] = INF
-            x = self.backend.solve(self.P, self.c, self.A, lower, upper)
-            if x is not None:
+            solution = self.backend.solve(Problem(self.P, self.c, self.A, lower, upper))
+            if solution.found:
                 n = self._zero.size
-                return np.clip(x, lower[:n], upper[:n]), SolveStatus.RELAXED_FOV, time.perf_counter() - t0
+                return (np.clip(solution.x, lower[:n], upper[:n]), SolveStatus.RELAXED_FOV,
+                        time.perf_counter() - t0)
         return self._zero.copy(), SolveStatus.STOPPED, time.perf_counter() - t0
 
     def step(self, q: np.ndarray, s_px: np.ndarray | None, s_star_px: np.ndarray,
