@@ -40,3 +40,25 @@ class SetupFileError(ServoError):
 
 class DesiredTrajectoryError(ServoError):
     """A desired gripper trajectory cannot be made (no ok frame, hand out of reach or view, ...)."""
+
+
+class TrialConfigError(ServoError):
+    """A grasp-trial configuration is invalid (vision mode, controller, feature sets, ranges, counts)."""
+
+
+class TrialStoreError(ServoError):
+    """A trial results file cannot be used (a folder, a missing folder, unreadable)."""
+
+
+class ExecutorError(ServoError):
+    """Trials cannot run where asked: a bad worker count, a scheduler address that is wrong, does not
+    answer as a Dask scheduler or has no worker, or Dask not installed."""
+
+
+class OutputPathError(ServoError):
+    """An output file path is a folder, or its folder does not exist."""
+
+
+class GloveSequenceError(ServoError):
+    """A glove sequence cannot be rendered or tracked as asked (unknown kind, bad frame count, seed or
+    rate, missing input)."""

@@ -5,7 +5,7 @@ from __future__ import annotations
 import os
 from pathlib import Path
 
-from .errors import UsageError
+from .errors import OutputPathError
 
 
 def check_output_file(path: str | os.PathLike, option: str) -> Path:
@@ -25,14 +25,14 @@ def check_output_file(path: str | os.PathLike, option: str) -> Path:
 
     Raises
     ------
-    UsageError
+    OutputPathError
         Naming the path, what is wrong and what to do.
     """
     path = Path(path)
     if path.is_dir():
-        raise UsageError(f"{option} {path}: is a folder; pass a file name (e.g. {path / 'out'}"
+        raise OutputPathError(f"{option} {path}: is a folder; pass a file name (e.g. {path / 'out'}"
                          f"{'.json' if option == '--json' else ''}) or remove the folder")
     folder = path.parent if str(path.parent) else Path(".")
     if not folder.is_dir():
-        raise UsageError(f"{option} {path}: folder {folder} does not exist; create it first")
+        raise OutputPathError(f"{option} {path}: folder {folder} does not exist; create it first")
     return path

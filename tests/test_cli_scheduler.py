@@ -9,8 +9,8 @@ import time
 import pytest
 
 from servo.cli import main
-from servo.cli.trials import plain_progress
 from servo.experiments import executors
+from servo.experiments.progress import plain_progress
 
 pytest.importorskip("dask.distributed")
 

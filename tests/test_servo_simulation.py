@@ -11,9 +11,9 @@ from robots.arm import load_arm
 from robots.camera import look_at
 from robots.errors import RobotCameraError
 from robots.scene import default_scene
-from servo.bench.servo import smooth_pose_trajectory
 from servo.control.controller import QPController
 from servo.control.features import FeatureTrajectory, GripperPointFeatures, feature_trajectory_from_poses
+from servo.control.pose_trajectories import smooth_pose_trajectory
 from servo.control.simulation import SimulationConfig, simulate
 from servo.errors import DesiredFeatureError
 

@@ -70,11 +70,11 @@ def test_a_line_cut_short_is_dropped_and_runs_again(tmp_path):
 
 
 def test_a_folder_or_a_missing_folder_is_refused(tmp_path):
-    from servo.errors import UsageError
+    from servo.errors import TrialStoreError
 
-    with pytest.raises(UsageError, match="is a folder"):
+    with pytest.raises(TrialStoreError, match="is a folder"):
         TrialStore(tmp_path, FAST)
-    with pytest.raises(UsageError, match="does not exist"):
+    with pytest.raises(TrialStoreError, match="does not exist"):
         TrialStore(tmp_path / "nope" / "r.jsonl", FAST)
 
 

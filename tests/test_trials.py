@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 
 from robots.scene import Box
-from servo.errors import UsageError
+from servo.errors import TrialConfigError
 from servo.experiments.trials import TrialConfig, judge_grasp, run_trial, run_trials
 
 TABLE = Box([0.35, 0.0, -0.02], [1.2, 1.0, 0.04])
@@ -54,10 +54,10 @@ def test_judge_grasp_success_and_each_failure():
                                   low, 1.5, cfg)["reason"]
 
 
-def test_bad_trial_config_is_a_usage_error():
-    with pytest.raises(UsageError, match="vision"):
+def test_bad_trial_config_is_a_trial_config_error():
+    with pytest.raises(TrialConfigError, match="vision"):
         TrialConfig(vision="magic")
-    with pytest.raises(UsageError, match="inverted range"):
+    with pytest.raises(TrialConfigError, match="inverted range"):
         TrialConfig(object_x_m=(0.6, 0.4))
 
 

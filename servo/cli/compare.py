@@ -4,7 +4,8 @@ from __future__ import annotations
 
 from ..experiments.compare import compare
 from ..experiments.executors import trial_executor
-from .trials import add_trial_options, notify, progress_bar, trial_config
+from ..experiments.progress import notify, progress_bar
+from ..experiments.trial_options import add_trial_options, trial_config
 
 
 def register(sub) -> None:

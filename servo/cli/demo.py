@@ -17,10 +17,9 @@ from handposture.track import load_track
 
 from ..errors import UsageError
 from ..experiments.compare import compare
+from ..experiments.glove_files import render_to_folder, track_to_file
+from ..experiments.progress import progress_bar
 from ..experiments.trials import TrialConfig
-from .render import render_to_folder
-from .track import track_to_file
-from .trials import progress_bar
 
 #: The default demonstration: a short random wandering of the hand.
 DEMO_KIND = "wander"

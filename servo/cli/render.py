@@ -7,23 +7,9 @@ frames, MP4, calibration, hand model and ground-truth track. A thin layer: every
 
 from __future__ import annotations
 
-import sys
+from handposture.sequences import SEQUENCE_KINDS
 
-from tqdm import tqdm
-
-from handposture.camera import load_calibration
-from handposture.model import load_hand_model
-from handposture.render import RenderOptions, default_camera, render_sequence
-from handposture.sequences import SEQUENCE_KINDS, make_sequence
-from handposture.video import check_output_folder, read_hand_text, write_sequence_folder
-
-from ..errors import UsageError
-
-#: The longest sequence ``render`` writes unless told otherwise (--max-frames): 20 minutes at 30 fps.
-MAX_RENDER_FRAMES = 36_000
-
-#: Rough size of one 640x480 PNG frame of a glove sequence, for the message of the frame limit.
-PNG_BYTES_PER_FRAME = 550_000
+from ..experiments.glove_files import MAX_RENDER_FRAMES, render_to_folder
 
 
 def register(sub) -> None:
@@ -43,35 +29,6 @@ def register(sub) -> None:
     p.add_argument("--clean", action="store_true", help="no noise, blur, clutter or lighting change")
     p.add_argument("--overwrite", action="store_true", help="replace OUT if it exists")
     p.set_defaults(func=run)
-
-
-def render_to_folder(out: str, kind: str, frames: int, seed: int, hand: str | None = None,
-                     calib: str | None = None, fps: float = 30.0, clean: bool = False,
-                     overwrite: bool = False, progress: bool = True, max_frames: int = MAX_RENDER_FRAMES):
-    """Check everything, then render and write; returns the :class:`~handposture.video.WrittenSequence`."""
-    if kind not in SEQUENCE_KINDS:
-        raise UsageError(f"--kind: unknown kind '{kind}'; choose one of {', '.join(SEQUENCE_KINDS)}")
-    if frames < 1:
-        raise UsageError(f"--frames: must be at least 1, got {frames}")
-    if frames > max_frames:
-        raise UsageError(f"--frames: {frames} is more than the {max_frames}-frame limit (about "
-                         f"{max_frames * PNG_BYTES_PER_FRAME / 1e9:.0f} GB of PNG frames); render fewer "
-                         "frames, or raise the limit with --max-frames")
-    if seed < 0:
-        raise UsageError(f"--seed: must be a non-negative integer, got {seed}")
-    if not 0 < fps < float("inf"):
-        raise UsageError(f"--fps: must be a positive number of frames per second, got {fps}")
-    model = load_hand_model(hand)
-    camera = load_calibration(calib) if calib is not None else default_camera()
-    check_output_folder(out, overwrite)
-    sequence = make_sequence(kind, model, camera, frames, seed=seed, fps=fps)
-    options = RenderOptions.clean() if clean else RenderOptions()
-    stream = render_sequence(sequence, model, camera, options, seed=seed)
-    if progress:
-        stream = tqdm(stream, total=frames, desc=f"render {kind}", unit="frame", file=sys.stderr,
-                      leave=False)
-    return write_sequence_folder(out, stream, camera, model, read_hand_text(hand), fps=fps,
-                                 overwrite=overwrite)
 
 
 def run(args) -> int:

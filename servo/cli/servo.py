@@ -15,7 +15,7 @@ from robots.scene import default_scene
 
 from ..errors import UsageError
 from ..experiments.report import json_safe, plot_errors_over_time, plot_image_trajectories
-from ..experiments.trials import TrialConfig, TrialRecord, TrialResult, log_figures, servo_desired
+from ..experiments.trials import TrialConfig, log_figures, servo_desired
 from ..teleop.clutch import clutched
 from ..teleop.desired import MAX_MEDIAN_FRAME_INTERVAL_S, MAX_TRACK_DURATION_S, desired_from_track
 from ..teleop.mapping import load_setup
@@ -124,11 +124,10 @@ def _servo_into(out: Path, args, frames, desired, arm, scene, point_set: str, co
                "bridged_or_held_frames": bridged, "feature_set": point_set, "robot": args.robot, **figures}
     with atomic_open(out / "summary.json") as handle:
         json.dump(json_safe(summary), handle, indent=1, allow_nan=False)
-    record = TrialRecord(TrialResult(seed=0, feature_set=point_set, success=False, failed=False), None,
-                         (), desired, log, scene)
-    plot_image_trajectories({point_set: record}, out / "image_trajectories.png",
-                            (scene.camera.width_px, scene.camera.height_px))
-    plot_errors_over_time({point_set: record}, out / "errors_over_time.png")
+    plot_image_trajectories({point_set: log}, out / "image_trajectories.png",
+                            (scene.camera.width_px, scene.camera.height_px),
+                            titles={point_set: f"{point_set} points, {Path(args.track).name}"})
+    plot_errors_over_time({point_set: log}, out / "errors_over_time.png")
     return log, figures, bridged, summary
 
 

@@ -7,20 +7,8 @@ input frame, to a temporary file renamed onto ``--out`` only when every frame ha
 from __future__ import annotations
 
 import sys
-from pathlib import Path
 
-from tqdm import tqdm
-
-from handposture.camera import load_calibration
-from handposture.color_model import cue_colors
-from handposture.errors import CalibrationError
-from handposture.frames import open_frames
-from handposture.model import load_hand_model
-from handposture.track import TrackWriter
-from handposture.tracker import HandTracker
-
-from ..errors import UsageError
-from ..outputs import check_output_file
+from ..experiments.glove_files import track_to_file
 
 
 def register(sub) -> None:
@@ -34,55 +22,6 @@ def register(sub) -> None:
     p.add_argument("--fps", type=float, default=None, help="frame rate of an image folder (default 30)")
     p.add_argument("--raw", action="store_true", help="write the unsmoothed per-frame fit")
     p.set_defaults(func=run)
-
-
-def _beside(input_path: Path, name: str) -> Path | None:
-    for folder in ((input_path,) if input_path.is_dir() else ()) + (input_path.parent,):
-        if (folder / name).is_file():
-            return folder / name
-    return None
-
-
-def track_to_file(input_path: str, out: str, calib: str | None = None, hand: str | None = None,
-                  fps: float | None = None, smoothing: bool = True, progress: bool = True) -> dict:
-    """Track ``input_path`` into ``out``.
-
-    Returns
-    -------
-    dict
-        ``{"frames", "ok", "undecodable", "stopped_early"}``: frames written, frames tracked, frames
-        that could not be decoded (written as ``ok: false`` with the reason) and, when a video's
-        reading stopped before its end, why (else None).
-    """
-    src = Path(input_path)
-    if not src.exists():
-        raise UsageError(f"{src}: no such video file or image folder")
-    check_output_file(out, "--out")
-    calib_path = calib or _beside(src, "calibration.yaml")
-    if calib_path is None:
-        raise CalibrationError("no calibration given and no calibration.yaml beside the input; "
-                               "pass --calib FILE")
-    camera = load_calibration(calib_path)
-    hand_path = hand or _beside(src, "hand.toml")
-    model = load_hand_model(hand_path)
-    cue_colors(model, str(hand_path) if hand_path else "<default hand model>")  # names the file
-    tracker = HandTracker(model, camera, smoothing=smoothing)
-    frames = open_frames(src, fps, camera.image_size)
-    if not Path(out).parent.exists() and str(Path(out).parent):
-        raise UsageError(f"--out {out}: folder {Path(out).parent} does not exist; create it first")
-    ok = 0
-    n = 0
-    with TrackWriter(out, model) as writer:
-        for item in tqdm(frames, total=len(frames) or None, desc="track", unit="frame", file=sys.stderr,
-                         disable=None if progress else True, leave=False):  # None: off unless a terminal
-            if item.image is None:
-                record = tracker.lost(item.index, item.time_s, item.reason)
-            else:
-                record = tracker.track(item.image, item.index, item.time_s)
-            writer.write(record)
-            ok += record.ok
-            n += 1
-    return {"frames": n, "ok": ok, "undecodable": frames.undecodable, "stopped_early": frames.stopped_early}
 
 
 def run(args) -> int:

@@ -11,7 +11,7 @@ import contextlib
 from collections.abc import Callable, Iterator
 from concurrent.futures import Executor, ProcessPoolExecutor
 
-from ..errors import UsageError
+from ..errors import ExecutorError
 
 #: Address schemes of a Dask scheduler (``distributed.comm``'s network transports).
 SCHEDULER_SCHEMES = ("tcp", "tls", "ws", "wss", "ucx")
@@ -28,19 +28,19 @@ def check_scheduler_address(address: str) -> None:
 
     Raises
     ------
-    UsageError
+    ExecutorError
         Saying what is wrong with the address and what one looks like.
     """
     hint = "pass the scheduler's address, e.g. --scheduler tcp://127.0.0.1:8786"
     scheme, sep, rest = address.partition("://")
     if not sep:
-        raise UsageError(f"--scheduler {address}: not an address (no scheme://); {hint}")
+        raise ExecutorError(f"--scheduler {address}: not an address (no scheme://); {hint}")
     if scheme not in SCHEDULER_SCHEMES:
-        raise UsageError(f"--scheduler {address}: '{scheme}' is not a Dask scheduler scheme (one of "
+        raise ExecutorError(f"--scheduler {address}: '{scheme}' is not a Dask scheduler scheme (one of "
                          f"{', '.join(SCHEDULER_SCHEMES)}); {hint}")
     host, colon, port = rest.rstrip("/").rpartition(":")
     if not colon or not host or not port.isdigit() or not 0 < int(port) < 65536:
-        raise UsageError(f"--scheduler {address}: needs a host and a port number 1..65535; {hint}")
+        raise ExecutorError(f"--scheduler {address}: needs a host and a port number 1..65535; {hint}")
 
 
 async def _identify(address: str, timeout_s: float) -> dict:
@@ -69,7 +69,7 @@ def probe_scheduler(address: str, timeout_s: float | None = None) -> dict:
 
     Raises
     ------
-    UsageError
+    ExecutorError
         Nothing answers, or what answers is not a Dask scheduler.
     """
     hint = "check the address and that a Dask scheduler (dask scheduler) is running there"
@@ -77,18 +77,18 @@ def probe_scheduler(address: str, timeout_s: float | None = None) -> dict:
     try:
         identity = asyncio.run(asyncio.wait_for(_identify(address, timeout_s), 2 * timeout_s + 1))
     except TimeoutError:
-        raise UsageError(f"--scheduler {address}: a server accepts the connection but gives no answer as "
+        raise ExecutorError(f"--scheduler {address}: a server accepts the connection but gives no answer as "
                          f"a Dask scheduler within {timeout_s:g} s (another kind of server?); "
                          f"{hint}") from None
     except (OSError, ValueError, TypeError) as exc:
         reason = str(exc).splitlines()[0] if str(exc) else type(exc).__name__
-        raise UsageError(f"--scheduler {address}: cannot reach the Dask scheduler ({reason}); "
+        raise ExecutorError(f"--scheduler {address}: cannot reach the Dask scheduler ({reason}); "
                          f"{hint}") from None
     except Exception as exc:  # noqa: BLE001 - whatever a foreign server's bytes make the decoder raise
-        raise UsageError(f"--scheduler {address}: the server there does not speak Dask's protocol "
+        raise ExecutorError(f"--scheduler {address}: the server there does not speak Dask's protocol "
                          f"({type(exc).__name__}); {hint}") from None
     if not isinstance(identity, dict) or identity.get("type") != "Scheduler":
-        raise UsageError(f"--scheduler {address}: what answers is not a Dask scheduler; {hint}")
+        raise ExecutorError(f"--scheduler {address}: what answers is not a Dask scheduler; {hint}")
     return identity
 
 
@@ -97,14 +97,14 @@ def _dask_client(scheduler: str, worker_timeout_s: float, notify: Callable[[str]
     try:
         from dask.distributed import Client
     except ImportError:
-        raise UsageError("--scheduler needs Dask: pip install 'handservo[cluster]' "
+        raise ExecutorError("--scheduler needs Dask: pip install 'handservo[cluster]' "
                          "(dask[distributed])") from None
     check_scheduler_address(scheduler)
     identity = probe_scheduler(scheduler)
     try:
         client = Client(scheduler, timeout=SCHEDULER_TIMEOUT_S)
     except (OSError, TimeoutError, ValueError) as exc:
-        raise UsageError(f"cannot reach the Dask scheduler at {scheduler} ({exc}); check the address "
+        raise ExecutorError(f"cannot reach the Dask scheduler at {scheduler} ({exc}); check the address "
                          "and that the scheduler is running") from None
     if not identity.get("workers") and notify:
         notify(f"waiting up to {worker_timeout_s:g} s for a worker of the Dask scheduler at {scheduler}")
@@ -112,7 +112,7 @@ def _dask_client(scheduler: str, worker_timeout_s: float, notify: Callable[[str]
         client.wait_for_workers(1, timeout=worker_timeout_s)
     except (TimeoutError, OSError) as exc:  # WorkerStartTimeoutError is a TimeoutError
         client.close()
-        raise UsageError(f"--scheduler {scheduler}: no worker joined within {worker_timeout_s:g} s "
+        raise ExecutorError(f"--scheduler {scheduler}: no worker joined within {worker_timeout_s:g} s "
                          f"({type(exc).__name__}); start workers (dask worker {scheduler}) or raise "
                          "--worker-timeout") from None
     except BaseException:
@@ -140,7 +140,7 @@ def trial_executor(workers: int = 1, scheduler: str | None = None,
 
     Raises
     ------
-    UsageError
+    ExecutorError
         A non-positive worker count, Dask not installed, a scheduler that cannot be reached or does
         not answer as one, or no worker in time.
     """
@@ -152,7 +152,7 @@ def trial_executor(workers: int = 1, scheduler: str | None = None,
             client.close()
         return
     if workers < 1:
-        raise UsageError(f"--workers must be at least 1, got {workers}")
+        raise ExecutorError(f"--workers must be at least 1, got {workers}")
     if workers == 1:
         yield None
         return

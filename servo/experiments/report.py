@@ -28,6 +28,7 @@ import numpy as np
 
 from handposture.atomic import atomic_open, atomic_path
 
+from ..control.simulation import SimulationLog
 from .trials import TrialConfig, TrialRecord, TrialResult
 
 #: Figures of ``report.json`` per feature set.
@@ -205,13 +206,17 @@ def _save(fig, path: Path) -> str:
     return path.name
 
 
-def plot_image_trajectories(records: dict[str, TrialRecord], path: Path, size_px=(640, 480)) -> str:
-    """The paper's figure 16: desired (dashed) against real (solid) image trajectories of every cue."""
+def plot_image_trajectories(logs: dict[str, SimulationLog], path: Path, size_px=(640, 480),
+                            titles: dict[str, str] | None = None) -> str:
+    """The paper's figure 16: desired (dashed) against real (solid) image trajectories of every cue.
+
+    ``logs`` maps a feature set to its servo log; ``titles`` (default ``"<set> points"``) heads each
+    panel.
+    """
     import matplotlib.pyplot as plt
 
-    fig, axes = plt.subplots(1, len(records), figsize=(5.2 * len(records), 4.2), squeeze=False)
-    for ax, (fs, rec) in zip(axes[0], records.items(), strict=True):
-        log = rec.log
+    fig, axes = plt.subplots(1, len(logs), figsize=(5.2 * len(logs), 4.2), squeeze=False)
+    for ax, (fs, log) in zip(axes[0], logs.items(), strict=True):
         n = log.s_px.shape[1] // 2
         for i in range(n):
             color = f"C{i}"
@@ -227,7 +232,7 @@ def plot_image_trajectories(records: dict[str, TrialRecord], path: Path, size_px
         ax.set_ylim(min(hi[1] + pad, size_px[1] - 0.5), max(lo[1] - pad, -0.5))
         ax.set_aspect("equal")
         ax.grid(alpha=0.3)
-        ax.set_title(f"{fs} points, trial {rec.result.seed}")
+        ax.set_title((titles or {}).get(fs, f"{fs} points"))
         ax.set_xlabel("u (px)")
         ax.set_ylabel("v (px)")
         ax.legend(fontsize=6, loc="best")
@@ -235,13 +240,12 @@ def plot_image_trajectories(records: dict[str, TrialRecord], path: Path, size_px
     return _save(fig, path)
 
 
-def plot_errors_over_time(records: dict[str, TrialRecord], path: Path) -> str:
+def plot_errors_over_time(logs: dict[str, SimulationLog], path: Path) -> str:
     """Feature error (px, per-point RMS) and orientation error (deg) over time, per feature set."""
     import matplotlib.pyplot as plt
 
     fig, (ax1, ax2) = plt.subplots(2, 1, figsize=(8, 5.5), sharex=True)
-    for fs, rec in records.items():
-        log = rec.log
+    for fs, log in logs.items():
         e = log.feature_error_px.reshape(len(log.time_s), -1, 2)
         ax1.plot(log.time_s, np.sqrt(np.mean(np.sum(e**2, axis=-1), axis=-1)), label=f"{fs} points")
         ax2.plot(log.time_s, log.orientation_error_deg, label=f"{fs} points")
@@ -294,13 +298,13 @@ def plot_error_histograms(results: Sequence[TrialResult], path: Path) -> str:
     return _save(fig, path)
 
 
-def plot_step_times(records: dict[str, TrialRecord], path: Path) -> str:
+def plot_step_times(logs: dict[str, SimulationLog], path: Path) -> str:
     """Histogram of the controller step times (us) per feature set."""
     import matplotlib.pyplot as plt
 
     fig, ax = plt.subplots(figsize=(6, 3.5))
-    for fs, rec in records.items():
-        t = 1e6 * rec.log.step_time_s
+    for fs, log in logs.items():
+        t = 1e6 * log.step_time_s
         ax.hist(t, bins=60, range=(0, np.percentile(t, 99)), alpha=0.6, label=f"{fs} points")
     ax.set_xlabel("controller step time (us)")
     ax.set_ylabel("steps")
@@ -335,11 +339,12 @@ def write_report(out_dir: str | os.PathLike, results: Sequence[TrialResult],
     out.mkdir(parents=True, exist_ok=True)
     summary = summarize(results)
     plots = []
-    with_logs = {fs: r for fs, r in examples.items() if r.log is not None}
-    if with_logs:
-        plots.append(plot_image_trajectories(with_logs, out / "image_trajectories.png"))
-        plots.append(plot_errors_over_time(with_logs, out / "errors_over_time.png"))
-        plots.append(plot_step_times(with_logs, out / "step_times.png"))
+    logs = {fs: r.log for fs, r in examples.items() if r.log is not None}
+    if logs:
+        titles = {fs: f"{fs} points, trial {examples[fs].result.seed}" for fs in logs}
+        plots.append(plot_image_trajectories(logs, out / "image_trajectories.png", titles=titles))
+        plots.append(plot_errors_over_time(logs, out / "errors_over_time.png"))
+        plots.append(plot_step_times(logs, out / "step_times.png"))
     plots.append(plot_success(summary, out / "success_rate.png"))
     plots.append(plot_error_histograms(results, out / "error_histograms.png"))
     ablation_summary = summarize(ablation) if ablation else None

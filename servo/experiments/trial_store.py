@@ -24,7 +24,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ..errors import UsageError
+from ..errors import TrialStoreError
 from .report import json_safe
 from .trials import TrialConfig, TrialResult
 
@@ -55,7 +55,7 @@ def config_hash(config: TrialConfig) -> str:
 
     Raises
     ------
-    UsageError
+    TrialStoreError
         If the setup file cannot be read.
     """
     fields = dataclasses.asdict(config)
@@ -64,7 +64,7 @@ def config_hash(config: TrialConfig) -> str:
         try:
             fields["setup_sha256"] = hashlib.sha256(Path(config.setup_path).read_bytes()).hexdigest()
         except OSError as exc:
-            raise UsageError(f"--setup {config.setup_path}: cannot read it ({exc.strerror})") from None
+            raise TrialStoreError(f"--setup {config.setup_path}: cannot read it ({exc.strerror})") from None
     fields["version"] = _package_version()
     text = json.dumps(fields, sort_keys=True, default=_plain, allow_nan=True)
     return hashlib.sha256(text.encode("utf-8")).hexdigest()[:16]
@@ -104,7 +104,7 @@ class TrialStore:
 
     Raises
     ------
-    UsageError
+    TrialStoreError
         If ``path`` is a folder, its folder does not exist, or it cannot be read.
     """
 
@@ -113,11 +113,11 @@ class TrialStore:
         self.config_hash = config_hash(config)
         self.results: dict[tuple[int, str], TrialResult] = {}
         if self.path.is_dir():
-            raise UsageError(f"--results {self.path}: is a folder; pass a file name, e.g. "
+            raise TrialStoreError(f"--results {self.path}: is a folder; pass a file name, e.g. "
                              f"{self.path / 'trials-results.jsonl'}")
         folder = self.path.parent if str(self.path.parent) else Path(".")
         if not folder.is_dir():
-            raise UsageError(f"--results {self.path}: folder {folder} does not exist; create it first")
+            raise TrialStoreError(f"--results {self.path}: folder {folder} does not exist; create it first")
         if self.path.exists():
             self._load()
 
@@ -125,7 +125,7 @@ class TrialStore:
         try:
             data = self.path.read_bytes()
         except OSError as exc:
-            raise UsageError(f"--results {self.path}: cannot read it ({exc.strerror})") from None
+            raise TrialStoreError(f"--results {self.path}: cannot read it ({exc.strerror})") from None
         complete = data[: data.rfind(b"\n") + 1]
         if len(complete) != len(data):  # a line cut short by a kill: drop it, that trial runs again
             with open(self.path, "r+b") as handle:

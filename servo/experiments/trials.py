@@ -50,7 +50,7 @@ from ..control.features import GripperPointFeatures, feature_trajectory_from_pos
 from ..control.ibvs import IBVSController
 from ..control.limits import TableLimit
 from ..control.simulation import SimulationConfig, SimulationLog, simulate
-from ..errors import ServoError, UsageError
+from ..errors import ServoError, TrialConfigError
 from ..teleop.demonstration import Demonstration, DemonstrationPlan, make_demonstration
 from ..teleop.desired import DesiredTrajectory, desired_from_track
 from ..teleop.mapping import ServoSetup, load_setup
@@ -122,18 +122,18 @@ class TrialConfig:
 
     def __post_init__(self):
         if self.vision not in VISION_MODES:
-            raise UsageError(f"vision must be one of {VISION_MODES}, got '{self.vision}'")
+            raise TrialConfigError(f"vision must be one of {VISION_MODES}, got '{self.vision}'")
         if self.controller not in CONTROLLERS:
-            raise UsageError(f"controller must be one of {CONTROLLERS}, got '{self.controller}'")
+            raise TrialConfigError(f"controller must be one of {CONTROLLERS}, got '{self.controller}'")
         if not self.feature_sets:
-            raise UsageError("at least one feature set is needed, e.g. --features 2,3")
+            raise TrialConfigError("at least one feature set is needed, e.g. --features 2,3")
         for name in ("control_rate_hz", "gain", "clearance_m", "max_axis_deg"):
             if not getattr(self, name) > 0:
-                raise UsageError(f"{name} must be positive, got {getattr(self, name)}")
+                raise TrialConfigError(f"{name} must be positive, got {getattr(self, name)}")
         for name in ("object_x_m", "object_y_m", "object_width_m", "object_height_m"):
             lo, hi = getattr(self, name)
             if lo > hi:
-                raise UsageError(f"{name}: inverted range ({lo}, {hi}); write (min, max)")
+                raise TrialConfigError(f"{name}: inverted range ({lo}, {hi}); write (min, max)")
 
 
 @dataclass(frozen=True)
