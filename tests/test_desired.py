@@ -9,7 +9,8 @@ from handposture.camera import PinholeCamera
 from handposture.posture import HandPosture, WristPose, rotation_angle_deg
 from handposture.track import TrackFrame
 from servo.errors import DesiredTrajectoryError, SetupFileError
-from servo.teleop.desired import desired_from_track, grasp_sample, min_jerk, slerp
+from servo.teleop.desired import desired_from_track, min_jerk, slerp
+from servo.teleop.grasp import grasp_sample
 from servo.teleop.mapping import load_setup
 
 APERTURE = (0.0, 0.08)
@@ -249,7 +250,7 @@ def test_sample_in_chunks_equals_sample_at_once(model, monkeypatch):
 def test_the_closing_axis_is_averaged_over_the_longer_window_and_the_aperture_is_not():
     """Gap directions scattered about a fixed axis, the gap closing from 8 to 4 cm over 2 s: with
     axis_sigma_s the direction's error shrinks while the length still follows the closing."""
-    from servo.teleop.desired import HandGrasp, smooth_hand_grasps
+    from servo.teleop.grasp import HandGrasp, smooth_hand_grasps
 
     rng = np.random.default_rng(3)
     times = np.arange(90) / 30.0

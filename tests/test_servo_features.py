@@ -9,13 +9,8 @@ from handposture.so3 import skew
 from robots.arm import load_arm
 from robots.camera import look_at
 from robots.scene import default_scene
-from servo.control.features import (
-    FeatureTrajectory,
-    GripperPointFeatures,
-    feature_trajectory_from_poses,
-    point_interaction_matrix,
-    project_gripper_points,
-)
+from servo.control.feature_trajectory import FeatureTrajectory, feature_trajectory_from_poses
+from servo.control.features import GripperPointFeatures, point_interaction_matrix, project_gripper_points
 from servo.errors import DesiredFeatureError, FeatureVisibilityError
 
 

@@ -12,7 +12,8 @@ from robots.camera import look_at
 from robots.errors import RobotCameraError
 from robots.scene import default_scene
 from servo.control.controller import QPController
-from servo.control.features import FeatureTrajectory, GripperPointFeatures, feature_trajectory_from_poses
+from servo.control.feature_trajectory import FeatureTrajectory, feature_trajectory_from_poses
+from servo.control.features import GripperPointFeatures
 from servo.control.pose_trajectories import smooth_pose_trajectory
 from servo.control.simulation import SimulationConfig, simulate
 from servo.errors import DesiredFeatureError

@@ -23,7 +23,8 @@ from robots.arm import load_arm
 from robots.scene import default_scene
 
 from ..control.controller import QPController
-from ..control.features import GripperPointFeatures, feature_trajectory_from_poses
+from ..control.feature_trajectory import feature_trajectory_from_poses
+from ..control.features import GripperPointFeatures
 from ..control.ibvs import IBVSController
 from ..control.pose_trajectories import smooth_pose_trajectory
 from ..control.qp import available_backends

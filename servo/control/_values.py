@@ -2,7 +2,8 @@
 
 from __future__ import annotations
 
-from collections.abc import Iterable
+from collections.abc import Callable, Iterable
+from typing import Any
 
 import numpy as np
 
@@ -23,13 +24,14 @@ def freeze_fields(obj, names: Iterable[str]) -> None:
             object.__setattr__(obj, name, frozen(value))
 
 
-def check_finite_fields(obj, names: Iterable[str], error: type[Exception], what: str = "") -> None:
-    """Raise ``error`` naming the first of the fields ``names`` of ``obj`` that holds a non-finite
-    number (a NaN or an infinity); ``None`` fields are skipped. ``what`` prefixes the message."""
+def check_fields(obj, names: Iterable[str], ok: Callable[[Any], bool], error: type[Exception],
+                 message: str) -> None:
+    """Raise ``error(message.format(name=name, value=value))`` for the first field ``name`` of ``obj``
+    (in the order of ``names``) whose ``value`` fails ``ok`` (the ``__post_init__`` check loop)."""
     for name in names:
         value = getattr(obj, name)
-        if value is not None and not np.all(np.isfinite(value)):
-            raise error(f"{what}{name} must be finite, got {value!r}")
+        if not ok(value):
+            raise error(message.format(name=name, value=value))
 
 
 def check_positive(value: float, name: str, error: type[Exception], allow_zero: bool = False) -> float:

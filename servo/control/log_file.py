@@ -22,6 +22,7 @@ import numpy as np
 from handposture.atomic import atomic_path
 
 from ..errors import ServoError
+from ._values import frozen
 
 FORMAT = "handservo-servo-log/1"
 
@@ -76,11 +77,10 @@ class ServoPlayback:
         if self.desired_transform_tcp_to_world is not None:
             shapes["desired_transform_tcp_to_world"] = (K, 4, 4)
         for name, shape in shapes.items():
-            a = np.array(getattr(self, name), dtype=float)
+            a = frozen(getattr(self, name))
             if a.shape != shape or -1 in shape:
                 raise LogFileError(f"servo log: '{name}' has shape {a.shape}, expected {shape} "
                                    f"(K = {K} steps)")
-            a.setflags(write=False)
             object.__setattr__(self, name, a)
         if K > 1 and np.any(np.diff(self.time_s) <= 0):
             raise LogFileError("servo log: time_s does not increase")

@@ -33,7 +33,8 @@ from handposture.posture import rotation_angle_deg
 from robots.camera import check_sees_points
 
 from ..errors import ControllerConfigError, DesiredFeatureError
-from .features import FeatureTrajectory, GripperPointFeatures
+from .feature_trajectory import FeatureTrajectory
+from .features import GripperPointFeatures
 
 
 @dataclass(frozen=True)
@@ -191,6 +192,47 @@ def simulate(controller, trajectory: FeatureTrajectory, q0: np.ndarray,
         The camera does not see the gripper at ``q0``.
     """
     cfg = config or SimulationConfig()
+    q = _checked_start(controller, trajectory, q0)
+    features: GripperPointFeatures = controller.features
+    arm, camera, points = features.arm, features.camera, features.point_set
+    margin = _fov_margin(controller) if fov_margin_px is None else float(fov_margin_px)
+    dt = controller.state.dt_s
+    duration = trajectory.duration_s if cfg.duration_s is None else cfg.duration_s
+    K = int(np.floor(duration / dt + 1e-9)) + 1
+    t0 = float(trajectory.time_s[0])
+    truth = GripperPointFeatures(arm, camera, points)
+    robot_camera = _RobotCamera(cfg, features.size)
+    log = _LogBuffers(K, features.size, arm.nq, trajectory.transform_tcp_to_world is not None)
+    lo_img = np.full(features.size, margin - 0.5)
+    hi_img = np.tile([camera.width_px - 0.5 - margin, camera.height_px - 0.5 - margin], points.count)
+    a = arm.gripper.aperture_max_m
+    old_scale = features.depth_scale
+    features.depth_scale = old_scale * (1.0 + cfg.depth_error)
+    try:
+        for k in range(K):
+            t = k * dt
+            truth.update(q)
+            s_true = truth.s_px
+            measured, log.received[k] = robot_camera.frame_at(t, s_true)
+            s_star, s_star_dot = trajectory.at(t0 + t)
+            result = controller.step(q, measured, s_star, s_star_dot)
+            command = trajectory.aperture_at(t0 + t)
+            log.record(k, q, s_true, measured, s_star, s_star_dot, result, truth.transform_tcp_to_world,
+                       trajectory.pose_at(t0 + t) if log.Td is not None else None,
+                       a if command is None else command, a)
+            log.jl_viol += int(arm.limits.violations(q) > 0)
+            log.fov_viol += int(np.any((s_true < lo_img - 1e-6) | (s_true > hi_img + 1e-6)))
+            # Integrate.
+            q = q + result.q_dot * dt
+            a = arm.gripper.follow(a, log.ap_cmd[k], dt)
+    finally:
+        features.depth_scale = old_scale
+    return log.finish(dt, margin, str(getattr(controller, "solver", "")))
+
+
+def _checked_start(controller, trajectory: FeatureTrajectory, q0: np.ndarray) -> np.ndarray:
+    """``q0`` as a float array, once the trajectory matches the controller's point set and stays in the
+    image, and the camera sees the gripper at ``q0`` (the errors of :func:`simulate`)."""
     features: GripperPointFeatures = controller.features
     arm, camera, points = features.arm, features.camera, features.point_set
     if trajectory.size != features.size:
@@ -202,83 +244,80 @@ def simulate(controller, trajectory: FeatureTrajectory, q0: np.ndarray,
     if q.shape != (arm.nq,):
         raise ControllerConfigError(f"q0 must have shape ({arm.nq},) for arm '{arm.name}', got {q.shape}")
     check_sees_points(camera, points.points_world(arm.tcp_pose(q)), what="gripper feature points at q0")
-    margin = _fov_margin(controller) if fov_margin_px is None else float(fov_margin_px)
+    return q
 
-    dt = controller.state.dt_s
-    duration = trajectory.duration_s if cfg.duration_s is None else cfg.duration_s
-    K = int(np.floor(duration / dt + 1e-9)) + 1
-    t0 = float(trajectory.time_s[0])
-    truth = GripperPointFeatures(arm, camera, points)
-    rng = np.random.default_rng(cfg.seed)
-    n2, nq = features.size, arm.nq
-    lo_img = np.full(n2, margin - 0.5)
-    hi_img = np.tile([camera.width_px - 0.5 - margin, camera.height_px - 0.5 - margin], points.count)
 
-    out = {name: np.full((K, n2), np.nan) for name in ("s", "meas", "star", "star_dot")}
-    q_log, qd_log = np.zeros((K, nq)), np.zeros((K, nq))
-    T_log = np.zeros((K, 4, 4))
-    Td_log = np.zeros((K, 4, 4)) if trajectory.transform_tcp_to_world is not None else None
-    aperture, ap_cmd = np.zeros(K), np.zeros(K)
-    status = np.empty(K, dtype=object)
-    step_t, solve_t = np.zeros(K), np.zeros(K)
-    received = np.zeros(K, dtype=bool)
-    jl_viol = fov_viol = 0
+class _RobotCamera:
+    """The simulated robot camera of the module docstring: capture, drop, noise and delay."""
 
-    frame_period = None if cfg.camera_rate_hz is None else 1.0 / cfg.camera_rate_hz
-    next_capture = 0.0
-    in_flight: deque = deque()
-    measured = None
-    a = arm.gripper.aperture_max_m
-    old_scale = features.depth_scale
-    features.depth_scale = old_scale * (1.0 + cfg.depth_error)
-    try:
-        for k in range(K):
-            t = k * dt
-            truth.update(q)
-            s_true = truth.s_px
-            # Camera: capture, drop, delay.
-            if frame_period is None or t + 1e-12 >= next_capture:
-                if rng.random() >= cfg.drop_probability:
-                    noisy = s_true + (rng.normal(0.0, cfg.noise_px, n2) if cfg.noise_px > 0 else 0.0)
-                    in_flight.append((t + cfg.latency_s, noisy))
-                if frame_period is not None:
-                    next_capture += frame_period
-            while in_flight and in_flight[0][0] <= t + 1e-12:
-                measured = in_flight.popleft()[1]
-                received[k] = True
-            s_star, s_star_dot = trajectory.at(t0 + t)
-            result = controller.step(q, measured, s_star, s_star_dot)
-            # Log.
-            out["s"][k] = s_true
-            if measured is not None:
-                out["meas"][k] = measured
-            out["star"][k], out["star_dot"][k] = s_star, s_star_dot
-            q_log[k], qd_log[k] = q, result.q_dot
-            T_log[k] = truth.transform_tcp_to_world
-            if Td_log is not None:
-                Td_log[k] = trajectory.pose_at(t0 + t)
-            command = trajectory.aperture_at(t0 + t)
-            ap_cmd[k] = a if command is None else command
-            aperture[k] = a
-            status[k] = str(result.status)
-            step_t[k], solve_t[k] = result.step_time_s, result.solve_time_s
-            jl_viol += int(arm.limits.violations(q) > 0)
-            fov_viol += int(np.any((s_true < lo_img - 1e-6) | (s_true > hi_img + 1e-6)))
-            # Integrate.
-            q = q + result.q_dot * dt
-            a = arm.gripper.follow(a, ap_cmd[k], dt)
-    finally:
-        features.depth_scale = old_scale
+    def __init__(self, cfg: SimulationConfig, n2: int):
+        self.cfg, self.n2 = cfg, n2
+        self.rng = np.random.default_rng(cfg.seed)
+        self.frame_period = None if cfg.camera_rate_hz is None else 1.0 / cfg.camera_rate_hz
+        self.next_capture = 0.0
+        self.in_flight: deque = deque()
+        self.measured = None
 
-    if Td_log is not None:
-        dp = np.linalg.norm(T_log[:, :3, 3] - Td_log[:, :3, 3], axis=1)
-        ang = rotation_angle_deg(Td_log[:, :3, :3], T_log[:, :3, :3])
-    else:
-        dp = ang = np.full(K, np.nan)
-    return SimulationLog(
-        time_s=np.arange(K) * dt, q=q_log, q_dot=qd_log, s_px=out["s"], s_measured_px=out["meas"],
-        s_star_px=out["star"], s_star_dot_px_s=out["star_dot"], feature_error_px=out["s"] - out["star"],
-        transform_tcp_to_world=T_log, desired_transform_tcp_to_world=Td_log, position_error_m=dp,
-        orientation_error_deg=ang, aperture_m=aperture, aperture_command_m=ap_cmd, status=status.astype(str),
-        step_time_s=step_t, solve_time_s=solve_t, frame_received=received, joint_limit_violations=jl_viol,
-        fov_violations=fov_viol, fov_margin_px=margin, solver=str(getattr(controller, "solver", "")))
+    def frame_at(self, t: float, s_true: np.ndarray) -> tuple[np.ndarray | None, bool]:
+        """The features the controller has at time ``t`` (``None`` before the first frame arrives), and
+        whether a new frame arrived at ``t``; captures a frame of ``s_true`` when one is due."""
+        cfg, received = self.cfg, False
+        if self.frame_period is None or t + 1e-12 >= self.next_capture:
+            if self.rng.random() >= cfg.drop_probability:
+                noisy = s_true + (self.rng.normal(0.0, cfg.noise_px, self.n2) if cfg.noise_px > 0 else 0.0)
+                self.in_flight.append((t + cfg.latency_s, noisy))
+            if self.frame_period is not None:
+                self.next_capture += self.frame_period
+        while self.in_flight and self.in_flight[0][0] <= t + 1e-12:
+            self.measured = self.in_flight.popleft()[1]
+            received = True
+        return self.measured, received
+
+
+class _LogBuffers:
+    """The arrays of a :class:`SimulationLog`, filled step by step."""
+
+    def __init__(self, K: int, n2: int, nq: int, with_poses: bool):
+        self.out = {name: np.full((K, n2), np.nan) for name in ("s", "meas", "star", "star_dot")}
+        self.q, self.q_dot = np.zeros((K, nq)), np.zeros((K, nq))
+        self.T = np.zeros((K, 4, 4))
+        self.Td = np.zeros((K, 4, 4)) if with_poses else None
+        self.aperture, self.ap_cmd = np.zeros(K), np.zeros(K)
+        self.status = np.empty(K, dtype=object)
+        self.step_t, self.solve_t = np.zeros(K), np.zeros(K)
+        self.received = np.zeros(K, dtype=bool)
+        self.jl_viol = self.fov_viol = 0
+
+    def record(self, k: int, q, s_true, measured, s_star, s_star_dot, result, T, Td, ap_cmd: float,
+               aperture: float) -> None:
+        """Step ``k``'s state, measurement, target and command."""
+        out = self.out
+        out["s"][k] = s_true
+        if measured is not None:
+            out["meas"][k] = measured
+        out["star"][k], out["star_dot"][k] = s_star, s_star_dot
+        self.q[k], self.q_dot[k] = q, result.q_dot
+        self.T[k] = T
+        if self.Td is not None:
+            self.Td[k] = Td
+        self.ap_cmd[k] = ap_cmd
+        self.aperture[k] = aperture
+        self.status[k] = str(result.status)
+        self.step_t[k], self.solve_t[k] = result.step_time_s, result.solve_time_s
+
+    def finish(self, dt: float, margin: float, solver: str) -> SimulationLog:
+        """The log, with the pose errors against the desired poses (NaN without them)."""
+        K, out, T_log, Td_log = len(self.q), self.out, self.T, self.Td
+        if Td_log is not None:
+            dp = np.linalg.norm(T_log[:, :3, 3] - Td_log[:, :3, 3], axis=1)
+            ang = rotation_angle_deg(Td_log[:, :3, :3], T_log[:, :3, :3])
+        else:
+            dp = ang = np.full(K, np.nan)
+        return SimulationLog(
+            time_s=np.arange(K) * dt, q=self.q, q_dot=self.q_dot, s_px=out["s"], s_measured_px=out["meas"],
+            s_star_px=out["star"], s_star_dot_px_s=out["star_dot"], feature_error_px=out["s"] - out["star"],
+            transform_tcp_to_world=T_log, desired_transform_tcp_to_world=Td_log, position_error_m=dp,
+            orientation_error_deg=ang, aperture_m=self.aperture, aperture_command_m=self.ap_cmd,
+            status=self.status.astype(str), step_time_s=self.step_t, solve_time_s=self.solve_t,
+            frame_received=self.received, joint_limit_violations=self.jl_viol, fov_violations=self.fov_viol,
+            fov_margin_px=margin, solver=solver)

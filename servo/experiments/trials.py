@@ -45,8 +45,10 @@ from robots.errors import RobotsError
 from robots.inverse_kinematics import solve_tcp_pose
 from robots.scene import Box, Scene, default_scene
 
+from ..control._values import check_fields
 from ..control.controller import QPController
-from ..control.features import GripperPointFeatures, feature_trajectory_from_poses
+from ..control.feature_trajectory import feature_trajectory_from_poses
+from ..control.features import GripperPointFeatures
 from ..control.ibvs import IBVSController
 from ..control.limits import TableLimit
 from ..control.simulation import SimulationConfig, SimulationLog, simulate
@@ -127,9 +129,8 @@ class TrialConfig:
             raise TrialConfigError(f"controller must be one of {CONTROLLERS}, got '{self.controller}'")
         if not self.feature_sets:
             raise TrialConfigError("at least one feature set is needed, e.g. --features 2,3")
-        for name in ("control_rate_hz", "gain", "clearance_m", "max_axis_deg"):
-            if not getattr(self, name) > 0:
-                raise TrialConfigError(f"{name} must be positive, got {getattr(self, name)}")
+        check_fields(self, ("control_rate_hz", "gain", "clearance_m", "max_axis_deg"), lambda v: v > 0,
+                     TrialConfigError, "{name} must be positive, got {value}")
         for name in ("object_x_m", "object_y_m", "object_width_m", "object_height_m"):
             lo, hi = getattr(self, name)
             if lo > hi:

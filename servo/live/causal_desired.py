@@ -39,7 +39,7 @@ from handposture.camera import PinholeCamera
 from handposture.model import HandModel
 from handposture.track import TrackFrame
 
-from ..teleop.desired import GraspSample, HandGrasp, grasp_sample_from_hand, hand_grasp
+from ..teleop.grasp import GraspSample, HandGrasp, grasp_sample_from_hand, hand_grasp
 from ..teleop.mapping import ServoSetup
 
 #: Alpha of the alpha-beta filter (share of the innovation taken by the value).

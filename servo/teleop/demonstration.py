@@ -28,8 +28,10 @@ from handposture.model import HandModel
 from handposture.sequences import Sequence, pinch_angles
 from handposture.so3 import slerp
 
+from ..control._values import check_fields
 from ..errors import DesiredTrajectoryError
-from .desired import grasp_frame, min_jerk
+from .desired import min_jerk
+from .grasp import grasp_frame
 from .mapping import ServoSetup, rotation_xyz_deg
 
 
@@ -53,14 +55,11 @@ class DemonstrationPlan:
     fps: float = 30.0
 
     def __post_init__(self):
-        for name in ("reach_s", "close_s", "fps"):
-            if not getattr(self, name) > 0:
-                raise DesiredTrajectoryError(f"demonstration plan: {name} must be positive, "
-                                             f"got {getattr(self, name)}")
-        for name in ("pause_s", "hold_s", "lift_m", "side_m", "turn_deg", "tilt_deg"):
-            if not getattr(self, name) >= 0:
-                raise DesiredTrajectoryError(f"demonstration plan: {name} must be zero or positive, "
-                                             f"got {getattr(self, name)}")
+        check_fields(self, ("reach_s", "close_s", "fps"), lambda v: v > 0, DesiredTrajectoryError,
+                     "demonstration plan: {name} must be positive, got {value}")
+        check_fields(self, ("pause_s", "hold_s", "lift_m", "side_m", "turn_deg", "tilt_deg"),
+                     lambda v: v >= 0, DesiredTrajectoryError,
+                     "demonstration plan: {name} must be zero or positive, got {value}")
 
     @property
     def duration_s(self) -> float:

@@ -38,7 +38,9 @@ from handposture.posture import rotation_angle_deg
 from handposture.so3 import slerp
 from handposture.track import TrackFrame
 
+from ..control._values import frozen
 from ..errors import DesiredTrajectoryError
+from .grasp import GraspSample, grasp_sample_from_hand, hand_grasp, hold_closing_axis, smooth_hand_grasps
 from .mapping import ServoSetup
 
 #: Labels of where each desired sample came from.
@@ -94,197 +96,6 @@ def min_jerk(tau: np.ndarray) -> np.ndarray:
 
 
 @dataclass(frozen=True)
-class GraspSample:
-    """The desired gripper state made from one tracked frame (robot world frame).
-
-    Attributes
-    ----------
-    position_m:
-        TCP origin (3,).
-    rotation:
-        TCP axes as columns (3, 3): x, y (closing), z (approach).
-    aperture_m:
-        Commanded gripper aperture (clamped to the gripper's range).
-    """
-
-    position_m: np.ndarray
-    rotation: np.ndarray
-    aperture_m: float
-
-
-def grasp_frame(thumb_tip_m: np.ndarray, index_tip_m: np.ndarray,
-                palm_normal: np.ndarray) -> tuple[np.ndarray, np.ndarray, float] | None:
-    """Grasp point, TCP axes and tip distance from the thumb and index tips and the palm normal.
-
-    All in one frame (the glove camera's, or the hand's). Returns ``(point (3,), rotation (3, 3)
-    with columns x, y = closing axis, z = approach, distance_m)``, or None when the tips coincide or
-    the palm normal is parallel to the closing axis.
-    """
-    gap = np.asarray(index_tip_m, dtype=float) - np.asarray(thumb_tip_m, dtype=float)
-    dist = float(np.linalg.norm(gap))
-    if not np.isfinite(dist) or dist < 1e-6:
-        return None
-    y = gap / dist
-    z = palm_normal - np.dot(palm_normal, y) * y
-    if np.linalg.norm(z) < 1e-6:
-        return None
-    z = z / np.linalg.norm(z)
-    point = (np.asarray(thumb_tip_m) + np.asarray(index_tip_m)) / 2
-    return point, np.column_stack([np.cross(y, z), y, z]), dist
-
-
-@dataclass(frozen=True)
-class HandGrasp:
-    """The grasp geometry of one tracked frame, in the hand frame, with the wrist pose.
-
-    Attributes
-    ----------
-    rotation, translation_m:
-        Wrist pose in the glove camera (``p_cam = R p_hand + t``).
-    point_hand_m:
-        Midpoint of the thumb and index tips, hand frame (3,).
-    gap_hand_m:
-        Vector from the thumb tip to the index tip, hand frame (3,).
-    weight:
-        1 when both tips were seen, lower when one was inferred (occluded).
-    """
-
-    rotation: np.ndarray
-    translation_m: np.ndarray
-    point_hand_m: np.ndarray
-    gap_hand_m: np.ndarray
-    weight: float
-
-
-#: Weight of a frame whose thumb or index tip was inferred rather than seen.
-OCCLUDED_WEIGHT = 0.1
-
-
-def hand_grasp(frame: TrackFrame) -> HandGrasp | None:
-    """The :class:`HandGrasp` of a frame, or None when it has no usable posture."""
-    if not frame.ok or frame.points_camera_m is None or frame.posture is None:
-        return None
-    R, t = frame.posture.wrist.rotation, frame.posture.wrist.translation_m
-    thumb, index = frame.points_camera_m[0, 3], frame.points_camera_m[1, 3]
-    if not np.all(np.isfinite(index - thumb)):
-        return None
-    weight = OCCLUDED_WEIGHT if ("thumb" in frame.occluded or "index" in frame.occluded) else 1.0
-    return HandGrasp(R, t, R.T @ ((thumb + index) / 2 - t), R.T @ (index - thumb), weight)
-
-
-def smooth_hand_grasps(times_s: np.ndarray, grasps: Sequence[HandGrasp | None],
-                       sigma_s: float, axis_sigma_s: float | None = None) -> list[HandGrasp | None]:
-    """Smooth the hand-frame grasp geometry over time (the wrist pose is kept as tracked).
-
-    The tracker's wrist pose is accurate, but each fingertip comes from one image cue whose depth
-    along the line of sight is ambiguous, so the thumb-index geometry is the noisy part. In the hand
-    frame it changes only as the fingers move, so it is replaced by a Gaussian-weighted mean over the
-    neighbouring tracked frames (standard deviation ``sigma_s``, cut at 4 sigma; frames with an
-    inferred tip count :data:`OCCLUDED_WEIGHT`):
-    ``x_i = sum_j w_j g(t_i - t_j) x_j / sum_j w_j g(t_i - t_j)``.
-    With ``axis_sigma_s`` the direction of the thumb-index gap (the closing axis) is averaged over
-    that longer window instead, the gap keeping the length of the ``sigma_s`` average: the fingers
-    hold a pinch's direction while the wrist moves, and each new viewpoint errs along another line
-    of sight, so a longer average cancels more of the depth error, while the aperture still follows
-    the pinch closely. ``sigma_s = 0`` returns the input.
-    """
-    if sigma_s <= 0:
-        return list(grasps)
-    idx = [i for i, g in enumerate(grasps) if g is not None]
-    if not idx:
-        return list(grasps)
-    t = np.asarray(times_s, dtype=float)[idx]
-    w0 = np.array([grasps[i].weight for i in idx])
-    raw_gaps = np.array([grasps[i].gap_hand_m for i in idx])
-    # Points and gaps share the short window's kernel: one pass over both.
-    pts, gaps = _windowed_means(t, w0, (np.array([grasps[i].point_hand_m for i in idx]), raw_gaps), sigma_s)
-    if axis_sigma_s is not None and axis_sigma_s > sigma_s:
-        (axes,) = _windowed_means(t, w0, (raw_gaps,), axis_sigma_s)
-        norm = np.linalg.norm(axes, axis=1, keepdims=True)
-        gaps = np.where(norm > 1e-9, axes / np.maximum(norm, 1e-12), 0.0) * np.linalg.norm(gaps, axis=1,
-                                                                                          keepdims=True)
-    out = list(grasps)
-    for k, i in enumerate(idx):
-        g = grasps[i]
-        out[i] = HandGrasp(g.rotation, g.translation_m, pts[k], gaps[k], g.weight)
-    return out
-
-
-def _windowed_means(t: np.ndarray, w0: np.ndarray, arrays: tuple[np.ndarray, ...],
-                    sigma_s: float) -> list[np.ndarray]:
-    """Gaussian-weighted means of each of ``arrays`` (each (N, d)) at times ``t`` with weights ``w0``,
-    the kernel computed once for all of them.
-
-    The kernel is cut at 4 sigma (weights below e^-8 of the centre's), so a long track costs
-    O(N w) for a window of w frames, not an N x N matrix.
-    """
-    lo = np.searchsorted(t, t - 4 * sigma_s, side="left")
-    hi = np.searchsorted(t, t + 4 * sigma_s, side="right")
-    outs = [np.empty_like(a) for a in arrays]
-    for k in range(len(t)):
-        w = w0[lo[k]:hi[k]] * np.exp(-0.5 * ((t[lo[k]:hi[k]] - t[k]) / sigma_s) ** 2)
-        w /= w.sum()
-        for a, out in zip(arrays, outs, strict=True):
-            out[k] = w @ a[lo[k]:hi[k]]
-    return outs
-
-
-def hold_closing_axis(grasps: Sequence[HandGrasp | None], min_gap_m: float) -> list[HandGrasp | None]:
-    """Hold the grasp pose of the last frame whose tips were ``min_gap_m`` apart or more.
-
-    As a pinch closes, the thumb and index tips meet and the direction between them stops being a
-    grasp axis (with a tracker's centimetre of depth error it can swing by any angle), and the hand
-    turns little. For frames whose tip gap is shorter, the wrist pose, grasp point and axis direction
-    of the last wider frame are kept (the next wider one before the first) with the frame's own gap
-    length: the gripper closes where the pinch began to close.
-    """
-    out = list(grasps)
-    wide = [i for i, g in enumerate(grasps) if g is not None and np.linalg.norm(g.gap_hand_m) >= min_gap_m]
-    if not wide or min_gap_m <= 0:
-        return out
-    last_wide = wide[0]  # before the first wide frame: the next one
-    for i, g in enumerate(grasps):
-        if g is None:
-            continue
-        if np.linalg.norm(g.gap_hand_m) >= min_gap_m:
-            last_wide = i
-            continue
-        ref = grasps[last_wide]
-        direction = ref.gap_hand_m / np.linalg.norm(ref.gap_hand_m)
-        out[i] = HandGrasp(ref.rotation, ref.translation_m, ref.point_hand_m,
-                           direction * np.linalg.norm(g.gap_hand_m), g.weight)
-    return out
-
-
-def grasp_sample_from_hand(grasp: HandGrasp, model: HandModel, setup: ServoSetup,
-                           transform_handcam_to_robot: tuple[np.ndarray, np.ndarray],
-                           aperture_range_m: tuple[float, float]) -> GraspSample | None:
-    """The desired gripper state of a :class:`HandGrasp` (module docstring), or None if degenerate."""
-    M, R_map = transform_handcam_to_robot
-    R, t = grasp.rotation, grasp.translation_m
-    point_cam = R @ grasp.point_hand_m + t
-    half = 0.5 * (R @ grasp.gap_hand_m)
-    found = grasp_frame(point_cam - half, point_cam + half, R[:, 1])
-    if found is None:
-        return None
-    _, R_cam, dist = found
-    position = M[:3, :3] @ point_cam + M[:3, 3]
-    aperture = setup.scale * (dist - 2 * model.tip_radius_m + setup.aperture_margin_m)
-    aperture = float(np.clip(aperture, aperture_range_m[0], aperture_range_m[1]))
-    return GraspSample(position, R_map @ R_cam, aperture)
-
-
-def grasp_sample(frame: TrackFrame, model: HandModel, setup: ServoSetup,
-                 transform_handcam_to_robot: tuple[np.ndarray, np.ndarray],
-                 aperture_range_m: tuple[float, float]) -> GraspSample | None:
-    """The desired gripper state of one frame (no smoothing), or None when it has no usable posture."""
-    grasp = hand_grasp(frame)
-    if grasp is None:
-        return None
-    return grasp_sample_from_hand(grasp, model, setup, transform_handcam_to_robot, aperture_range_m)
-
-
-@dataclass(frozen=True)
 class DesiredTrajectory:
     """Desired TCP poses and apertures at the frame times of a track, with their provenance.
 
@@ -312,10 +123,9 @@ class DesiredTrajectory:
         n = np.shape(self.times_s)[0] if np.ndim(self.times_s) == 1 else -1
         shapes = {"times_s": (n,), "positions_m": (n, 3), "rotations": (n, 3, 3), "apertures_m": (n,)}
         for name, shape in shapes.items():
-            value = np.array(getattr(self, name), dtype=float)
+            value = frozen(getattr(self, name))
             if value.shape != shape or n < 1:
                 raise DesiredTrajectoryError(f"{name} must have shape {shape}, got {value.shape}")
-            value.setflags(write=False)
             object.__setattr__(self, name, value)
         if len(self.sources) != n or any(s not in SOURCES for s in self.sources):
             raise DesiredTrajectoryError(f"sources must be {n} labels among {SOURCES}")
@@ -413,13 +223,7 @@ def desired_from_track(frames: Sequence[TrackFrame], model: HandModel, setup: Se
     DesiredTrajectoryError
         If the track has no frame with a usable posture, or its timing is refused.
     """
-    if not frames:
-        raise DesiredTrajectoryError("the track is empty; track a glove video first (handservo track)")
-    times = np.array([f.time_s if np.isfinite(f.time_s) else f.frame / 30.0 for f in frames])
-    if np.any(np.diff(times) <= 0):
-        raise DesiredTrajectoryError("frame times of the track do not increase; check its 'time' fields")
-    if check_timing:
-        check_track_timing(times, frame_numbers=[f.frame for f in frames])
+    times = _frame_times(frames, check_timing)
     mapping = setup.transform_handcam_to_robot(hand_camera)
     grasps = hold_closing_axis([hand_grasp(f) for f in frames], setup.axis_min_gap_m)
     grasps = smooth_hand_grasps(times, grasps, setup.hand_smoothing_s, setup.axis_smoothing_s)
@@ -431,9 +235,37 @@ def desired_from_track(frames: Sequence[TrackFrame], model: HandModel, setup: Se
         raise DesiredTrajectoryError(
             f"no frame of the track has a usable hand posture ({len(frames)} frames; reasons: "
             f"{'; '.join(reasons[:3])}); check the video, calibration and hand model")
-    # 1. Outliers and jumps, by the speed limits against the last accepted sample. Between two
-    # consecutive frames the step's mean speed is checked; across a gap, the minimum-jerk blend that
-    # will bridge it (its peak speed is 15/8 its mean) must keep under the limits.
+    accepted, bridge_until = _accept_samples(samples, good, times, setup, confirm)
+    return _fill_frames(samples, accepted, bridge_until, times, setup)
+
+
+def _frame_times(frames: Sequence[TrackFrame], check_timing: bool) -> np.ndarray:
+    """The frames' times (a frame without one at 30 fps), checked to increase (and, with
+    ``check_timing``, by :func:`check_track_timing`)."""
+    if not frames:
+        raise DesiredTrajectoryError("the track is empty; track a glove video first (handservo track)")
+    times = np.array([f.time_s if np.isfinite(f.time_s) else f.frame / 30.0 for f in frames])
+    if np.any(np.diff(times) <= 0):
+        raise DesiredTrajectoryError("frame times of the track do not increase; check its 'time' fields")
+    if check_timing:
+        check_track_timing(times, frame_numbers=[f.frame for f in frames])
+    return times
+
+
+def _accept_samples(samples: list[GraspSample | None], good: list[int], times: np.ndarray,
+                    setup: ServoSetup, confirm: int) -> tuple[list[int], dict[int, int]]:
+    """Step 1: outliers and jumps, by the speed limits against the last accepted sample.
+
+    Between two consecutive frames the step's mean speed is checked; across a gap, the minimum-jerk
+    blend that will bridge it (its peak speed is 15/8 its mean) must keep under the limits. A fast step
+    is a jump when the next ``confirm`` good samples stay there, else the fast samples are outliers.
+
+    Returns
+    -------
+    accepted, bridge_until:
+        The indices of the accepted samples, in order, and for each accepted sample reached by a jump,
+        the sample its blend starts from.
+    """
     def too_fast(a: int, b: int) -> bool:
         if b == a + 1:
             return _step_too_fast(samples[a], samples[b], times[b] - times[a], setup)
@@ -461,8 +293,14 @@ def desired_from_track(frames: Sequence[TrackFrame], model: HandModel, setup: Se
         bridge_until[target] = last
         accepted.append(target)
         k = good.index(target) + 1
-    # 2. Fill every frame: accepted samples as tracked, gaps bridged (or held at the ends / long gaps).
-    n = len(frames)
+    return accepted, bridge_until
+
+
+def _fill_frames(samples: list[GraspSample | None], accepted: list[int], bridge_until: dict[int, int],
+                 times: np.ndarray, setup: ServoSetup) -> DesiredTrajectory:
+    """Step 2: every frame filled: accepted samples as tracked, gaps bridged by a minimum-jerk blend (or
+    held, at the ends and before the blend of a long gap)."""
+    n = len(samples)
     pos = np.zeros((n, 3))
     rot = np.zeros((n, 3, 3))
     ap = np.zeros(n)
@@ -477,18 +315,7 @@ def desired_from_track(frames: Sequence[TrackFrame], model: HandModel, setup: Se
         if b == a + 1:
             continue
         inner = np.arange(a + 1, b)
-        gap = times[b] - times[a]
-        is_jump = bridge_until.get(b) == a
-        if gap > setup.max_gap_s and not is_jump:
-            # Too long to interpolate: hold the last pose, then blend over the last max_gap_s (or
-            # the longer time the blend needs to keep under the speed limits).
-            duration = min(gap, max(setup.max_gap_s, _blend_time(samples[a], samples[b], setup)))
-            start = times[b] - duration
-            tau = np.clip((times[inner] - start) / max(duration, 1e-9), 0, 1)
-            label = np.where(times[inner] < start, "held", "bridged")
-        else:
-            tau = (times[inner] - times[a]) / gap
-            label = np.full(inner.size, "bridged")
+        tau, label = _gap_blend(samples[a], samples[b], times, a, b, inner, bridge_until.get(b) == a, setup)
         sigma = min_jerk(tau)
         pos[inner] = pos[a] + sigma[:, None] * (pos[b] - pos[a])
         rot[inner] = slerp(rot[a], rot[b], sigma)
@@ -496,3 +323,18 @@ def desired_from_track(frames: Sequence[TrackFrame], model: HandModel, setup: Se
         for j, lab in zip(inner, label, strict=True):
             src[j] = str(lab)
     return DesiredTrajectory(times, pos, rot, ap, tuple(src))
+
+
+def _gap_blend(sample_a: GraspSample, sample_b: GraspSample, times: np.ndarray, a: int, b: int,
+               inner: np.ndarray, is_jump: bool, setup: ServoSetup) -> tuple[np.ndarray, np.ndarray]:
+    """Blend parameters ``tau`` in [0, 1] and source labels of the frames ``inner`` between accepted
+    samples ``a`` and ``b``: across the whole gap, or, for a gap longer than ``max_gap_s`` that is not a
+    jump, held and then blended over the last ``max_gap_s`` (or the longer time the blend needs to keep
+    under the speed limits)."""
+    gap = times[b] - times[a]
+    if gap > setup.max_gap_s and not is_jump:
+        duration = min(gap, max(setup.max_gap_s, _blend_time(sample_a, sample_b, setup)))
+        start = times[b] - duration
+        tau = np.clip((times[inner] - start) / max(duration, 1e-9), 0, 1)
+        return tau, np.where(times[inner] < start, "held", "bridged")
+    return (times[inner] - times[a]) / gap, np.full(inner.size, "bridged")

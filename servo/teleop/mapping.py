@@ -25,6 +25,7 @@ from handposture.camera import PinholeCamera
 from robots.camera import look_at
 from robots.errors import RobotCameraError
 
+from ..control._values import frozen
 from ..errors import SetupFileError
 
 
@@ -89,10 +90,9 @@ class ServoSetup:
     def __post_init__(self):
         for name, shape in (("transform_handcam_to_operator", (4, 4)), ("rotation", (3, 3)),
                             ("offset_m", (3,))):
-            value = np.array(getattr(self, name), dtype=float)
+            value = frozen(getattr(self, name))
             if value.shape != shape:
                 raise SetupFileError(f"{name} must have shape {shape}, got {value.shape}")
-            value.setflags(write=False)
             object.__setattr__(self, name, value)
 
     def transform_operator_to_robot(self) -> np.ndarray:

@@ -12,6 +12,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ..control._values import frozen
+
 #: Root node of everything the viewer draws.
 ROOT = "handservo"
 
@@ -91,10 +93,9 @@ class View:
 
     def __post_init__(self):
         for name in ("target_world_m", "eye_offset_m"):
-            a = np.array(getattr(self, name), dtype=float)
+            a = frozen(getattr(self, name))
             if a.shape != (3,) or not np.all(np.isfinite(a)):
                 raise ValueError(f"View.{name} must be 3 finite numbers, got {a.tolist()}")
-            a.setflags(write=False)
             object.__setattr__(self, name, a)
         if np.linalg.norm(self.eye_offset_m) < 1e-6:
             raise ValueError("View.eye_offset_m must not be zero")
