@@ -6,7 +6,8 @@ from handposture.model import load_hand_model
 from handposture.track import load_track
 from robots.arm import load_arm
 from robots.scene import default_scene
-from servo.experiments.trials import TrialConfig, servo_desired
+from servo.experiments.trial_config import TrialConfig
+from servo.experiments.trials import servo_desired
 from servo.teleop.desired import desired_from_track
 from servo.teleop.mapping import setup_from_dict
 

@@ -23,7 +23,8 @@ from handposture.video import read_hand_text, write_sequence_folder
 from robots.arm import load_arm
 from robots.scene import default_scene
 from servo.cli import main
-from servo.experiments.trials import TrialConfig, trial_grasp
+from servo.experiments.trial_config import TrialConfig
+from servo.experiments.trials import trial_grasp
 from servo.live.session import LiveSession
 from servo.live.source import FolderReader
 from servo.teleop.demonstration import DemonstrationPlan, make_demonstration

@@ -69,7 +69,9 @@ def test_no_lock_in_on_the_wrong_first_frame_pose(shared_data_dir):
 def demonstrations():
     """Two grasp-trial demonstrations as the trials render them (servo/trials.py)."""
     from handposture.render import render_sequence
-    from servo.experiments.trials import TrialConfig, _arm, _model, _scene, _setup, grasp_pose, sample_object
+    from servo.experiments.grasp_judgement import grasp_pose, sample_object
+    from servo.experiments.trial_config import TrialConfig
+    from servo.experiments.trials import _arm, _model, _scene, _setup
     from servo.teleop.demonstration import make_demonstration
 
     config = TrialConfig()

@@ -13,8 +13,9 @@ from dataclasses import replace
 
 import pytest
 
+from servo.experiments.trial_config import TrialConfig
 from servo.experiments.trial_store import TrialStore, config_hash
-from servo.experiments.trials import TrialConfig, run_trials
+from servo.experiments.trials import run_trials
 
 FAST = TrialConfig(vision="truth", feature_sets=("2", "3"), settle_s=0.1)
 

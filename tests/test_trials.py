@@ -8,7 +8,9 @@ import pytest
 
 from robots.scene import Box
 from servo.errors import TrialConfigError
-from servo.experiments.trials import TrialConfig, judge_grasp, run_trial, run_trials
+from servo.experiments.grasp_judgement import judge_grasp
+from servo.experiments.trial_config import TrialConfig
+from servo.experiments.trials import run_trial, run_trials
 
 TABLE = Box([0.35, 0.0, -0.02], [1.2, 1.0, 0.04])
 OBJ = Box([0.5, 0.05, 0.06], [0.04, 0.04, 0.12])
@@ -34,24 +36,25 @@ def test_judge_grasp_success_and_each_failure():
     cfg = TrialConfig()
     G = _grasp()
     ok = judge_grasp(_Log(G, 0.07), OBJ, TABLE, G, 1.5, cfg)
-    assert ok["reason"] is None and ok["bracket_margin_mm"] == pytest.approx(15.0)
+    assert ok.reason is None and ok.success and ok.bracket_margin_mm == pytest.approx(15.0)
     side = G.copy()
     side[0, 3] += 0.02
-    assert "aside" in judge_grasp(_Log(side, 0.07), OBJ, TABLE, G, 1.5, cfg)["reason"]
+    assert "aside" in judge_grasp(_Log(side, 0.07), OBJ, TABLE, G, 1.5, cfg).reason
     along = G.copy()
     along[1, 3] += 0.02  # along the closing axis: the object is no longer between the fingers
-    assert "not between the fingers" in judge_grasp(_Log(along, 0.07), OBJ, TABLE, G, 1.5, cfg)["reason"]
+    assert "not between the fingers" in judge_grasp(_Log(along, 0.07), OBJ, TABLE, G, 1.5, cfg).reason
     narrow = judge_grasp(_Log(G, 0.03), OBJ, TABLE, G, 1.5, cfg)
-    assert "not between the fingers" in narrow["reason"]
+    assert "not between the fingers" in narrow.reason
     turned = G.copy()
     c, s = np.cos(np.radians(20)), np.sin(np.radians(20))
     turned[:3, :3] = G[:3, :3] @ np.array([[c, -s, 0], [s, c, 0], [0, 0, 1]])
     result = judge_grasp(_Log(turned, 0.08), OBJ, TABLE, G, 1.5, cfg)
-    assert result["axis_error_deg"] == pytest.approx(20.0) and "closing axis" in result["reason"]
+    assert result.axis_error_deg == pytest.approx(20.0) and "closing axis" in result.reason
+    assert not result.success
     low = G.copy()
     low[2, 3] = 0.005
     assert "table" in judge_grasp(_Log(low, 0.07), Box([0.5, 0.05, 0.03], [0.04, 0.04, 0.06]), TABLE,
-                                  low, 1.5, cfg)["reason"]
+                                  low, 1.5, cfg).reason
 
 
 def test_bad_trial_config_is_a_trial_config_error():
@@ -123,7 +126,7 @@ def test_report_counts_each_failed_criterion_and_keeps_the_numbers(tmp_path):
     import json
 
     from servo.experiments.report import summarize, write_report
-    from servo.experiments.trials import TrialResult
+    from servo.experiments.trial_config import TrialResult
 
     results = [
         TrialResult(seed=0, feature_set="3", success=False, failed=False, axis_error_deg=34.3,
@@ -145,7 +148,8 @@ def test_report_counts_each_failed_criterion_and_keeps_the_numbers(tmp_path):
 
 
 def test_random_imperfections_are_drawn_per_seed_within_their_ranges():
-    from servo.experiments.trials import IMPERFECTION_RANGES, TrialConfig, with_random_imperfections
+    from servo.experiments.trial_config import TrialConfig
+    from servo.experiments.trials import IMPERFECTION_RANGES, with_random_imperfections
 
     base = TrialConfig(random_imperfections=True)
     drawn = [with_random_imperfections(seed, base) for seed in range(200)]

@@ -19,16 +19,9 @@ from handposture.render import render_sequence
 from handposture.tracker import HandTracker
 from handposture.video import read_hand_text, write_sequence_folder
 
-from ..experiments.trials import (
-    TrialConfig,
-    _arm,
-    _model,
-    _scene,
-    _setup,
-    judge_grasp,
-    run_trial_record,
-    trial_grasp,
-)
+from ..experiments.grasp_judgement import judge_grasp
+from ..experiments.trial_config import TrialConfig
+from ..experiments.trials import _arm, _model, _scene, _setup, run_trial_record, trial_grasp
 from ..live.session import LiveSession
 from ..teleop.demonstration import make_demonstration
 
@@ -71,9 +64,9 @@ def _seed(seed: int, config: TrialConfig, tmp: Path, slow: bool) -> dict:
     live = _live(folder, config)
     row = {"seed": seed, **_figures(live)}
     judged = judge_grasp(live.log, obj, _scene(config.robot).table, G, t_close, config)
-    row["live_reason"] = judged.pop("reason")
-    row["live_success"] = row["live_reason"] is None
-    row["live_measures"] = judged
+    row["live_reason"] = judged.reason
+    row["live_success"] = judged.success
+    row["live_measures"] = judged.measures()
     offline = run_trial_record(seed, config)[0].result
     row["offline_success"], row["offline_reason"] = bool(offline.success), offline.reason
     if slow:

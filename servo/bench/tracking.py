@@ -94,7 +94,8 @@ DEMO_SEEDS = (0, 1, 2)
 def _demonstration(seed: int, model):
     """Rendered frames ``(image, truth)`` of trial ``seed``'s demonstration, and the glove camera."""
     from handposture.render import render_sequence
-    from servo.experiments.trials import TrialConfig, trial_grasp
+    from servo.experiments.trial_config import TrialConfig
+    from servo.experiments.trials import trial_grasp
     from servo.teleop.demonstration import make_demonstration
     from servo.teleop.mapping import load_setup
 

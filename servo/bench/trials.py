@@ -20,7 +20,8 @@ import numpy as np
 
 from ..experiments.executors import trial_executor
 from ..experiments.report import summarize
-from ..experiments.trials import TrialConfig, run_trials
+from ..experiments.trial_config import TrialConfig
+from ..experiments.trials import run_trials
 
 
 def _sweep(seeds, config, workers):

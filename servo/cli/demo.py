@@ -19,7 +19,7 @@ from ..errors import UsageError
 from ..experiments.compare import compare
 from ..experiments.glove_files import render_to_folder, track_to_file
 from ..experiments.progress import progress_bar
-from ..experiments.trials import TrialConfig
+from ..experiments.trial_config import TrialConfig
 
 #: The default demonstration: a short random wandering of the hand.
 DEMO_KIND = "wander"

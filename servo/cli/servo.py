@@ -15,7 +15,8 @@ from robots.scene import default_scene
 
 from ..errors import UsageError
 from ..experiments.report import json_safe, plot_errors_over_time, plot_image_trajectories
-from ..experiments.trials import TrialConfig, log_figures, servo_desired
+from ..experiments.trial_config import TrialConfig
+from ..experiments.trials import log_figures, servo_desired
 from ..teleop.clutch import clutched
 from ..teleop.desired import MAX_MEDIAN_FRAME_INTERVAL_S, MAX_TRACK_DURATION_S, desired_from_track
 from ..teleop.mapping import load_setup

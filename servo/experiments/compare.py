@@ -17,7 +17,8 @@ from pathlib import Path
 from handposture.atomic import atomic_folder
 
 from .report import write_report
-from .trials import TrialConfig, TrialRecord, _model, _setup, run_trial_record, run_trials
+from .trial_config import TrialConfig, TrialRecord
+from .trials import _model, _setup, run_trial_record, run_trials
 
 
 def compare(n: int, config: TrialConfig, out_dir: str | os.PathLike, executor: Executor | None = None,

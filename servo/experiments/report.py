@@ -29,7 +29,7 @@ import numpy as np
 from handposture.atomic import atomic_open, atomic_path
 
 from ..control.simulation import SimulationLog
-from .trials import TrialConfig, TrialRecord, TrialResult
+from .trial_config import TrialConfig, TrialRecord, TrialResult
 
 #: Figures of ``report.json`` per feature set.
 FIGURES = ("success_rate", "feature_error_px_rms", "orientation_error_deg_rms", "orientation_error_deg_max",

@@ -11,7 +11,7 @@ from ..control.qp import make_backend
 from ..errors import TrialConfigError
 from ..teleop.mapping import load_setup
 from .executors import WORKER_TIMEOUT_S
-from .trials import VISION_MODES, TrialConfig
+from .trial_config import VISION_MODES, TrialConfig
 
 
 def add_trial_options(p: argparse.ArgumentParser) -> None:

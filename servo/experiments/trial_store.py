@@ -26,7 +26,7 @@ import numpy as np
 
 from ..errors import TrialStoreError
 from .report import json_safe
-from .trials import TrialConfig, TrialResult
+from .trial_config import TrialConfig, TrialResult
 
 #: Format tag of a results line (changed if a line's meaning changes).
 STORE_FORMAT = "handservo-trial-1"

@@ -26,12 +26,11 @@ camera does not see the gripper, ...) is *failed* with its reason; the sweep goe
 from __future__ import annotations
 
 import functools
-import math
 import time
 import traceback
 from collections.abc import Callable, Iterable
 from concurrent.futures import Executor, as_completed
-from dataclasses import asdict, dataclass, field, replace
+from dataclasses import replace
 
 import numpy as np
 
@@ -45,145 +44,17 @@ from robots.errors import RobotsError
 from robots.inverse_kinematics import solve_tcp_pose
 from robots.scene import Box, Scene, default_scene
 
-from ..control._values import check_fields
 from ..control.controller import QPController
 from ..control.feature_trajectory import feature_trajectory_from_poses
 from ..control.features import GripperPointFeatures
 from ..control.ibvs import IBVSController
-from ..control.limits import TableLimit
 from ..control.simulation import SimulationConfig, SimulationLog, simulate
-from ..errors import ServoError, TrialConfigError
-from ..teleop.demonstration import Demonstration, DemonstrationPlan, make_demonstration
+from ..errors import ServoError
+from ..teleop.demonstration import Demonstration, make_demonstration
 from ..teleop.desired import DesiredTrajectory, desired_from_track
 from ..teleop.mapping import ServoSetup, load_setup
-
-VISION_MODES = ("tracker", "truth")
-CONTROLLERS = ("qp", "ibvs")
-
-
-def default_glove_camera() -> PinholeCamera:
-    """The trials' glove camera: 640x480, fx = fy = 800 px, mild barrel distortion."""
-    K = np.array([[800.0, 0.0, 319.5], [0.0, 800.0, 239.5], [0.0, 0.0, 1.0]])
-    return PinholeCamera(K, np.array([-0.05, 0.01, 0.0, 0.0, 0.0]), 640, 480)
-
-
-@dataclass(frozen=True)
-class TrialConfig:
-    """Everything a trial depends on besides its seed (all picklable, for process pools and Dask).
-
-    Attributes
-    ----------
-    robot, feature_sets, controller, solver, gain:
-        The arm, the gripper point sets compared, ``"qp"`` or ``"ibvs"``, the QP back end, the gain.
-    control_rate_hz, settle_s:
-        Control rate, and time simulated after the demonstration ends.
-    noise_px, drop_probability, latency_s, depth_error, camera_rate_hz:
-        Robot camera imperfections (see :class:`servo.simulation.SimulationConfig`).
-    vision:
-        ``"tracker"`` (render and track: the real chain) or ``"truth"`` (the demonstration's true
-        postures; an ablation that isolates the servo).
-    object_x_m, object_y_m, object_width_m, object_height_m:
-        Ranges ``(min, max)`` the object's centre and size are drawn from.
-    clearance_m, max_axis_deg, table_clearance_m, fingertip_beyond_tcp_m:
-        Success criteria (module docstring); the fingertips reach ``fingertip_beyond_tcp_m`` past
-        the TCP along the approach.
-    open_margin_m:
-        The demonstration opens the pinch to the object's width plus this (within the gripper range).
-    setup_path, render_options, glove_camera, plan:
-        Master-slave setup file (``None``: default), rendering options, glove camera, demonstration plan.
-    """
-
-    robot: str = "panda"
-    feature_sets: tuple[str, ...] = ("2", "3")
-    controller: str = "qp"
-    solver: str = "osqp"
-    gain: float = 10.0
-    control_rate_hz: float = 100.0
-    settle_s: float = 0.3
-    noise_px: float = 0.3
-    drop_probability: float = 0.02
-    latency_s: float = 0.02
-    depth_error: float = 0.0
-    camera_rate_hz: float | None = 50.0
-    vision: str = "tracker"
-    object_x_m: tuple[float, float] = (0.42, 0.56)
-    object_y_m: tuple[float, float] = (-0.10, 0.12)
-    object_width_m: tuple[float, float] = (0.03, 0.05)
-    object_height_m: tuple[float, float] = (0.08, 0.14)
-    clearance_m: float = 0.015
-    max_axis_deg: float = 10.0
-    table_clearance_m: float = 0.003
-    fingertip_beyond_tcp_m: float = 0.01
-    open_margin_m: float = 0.03
-    table_limit: bool = True
-    random_imperfections: bool = False
-    setup_path: str | None = None
-    render_options: RenderOptions = field(default_factory=RenderOptions)
-    glove_camera: PinholeCamera = field(default_factory=default_glove_camera)
-    plan: DemonstrationPlan = field(default_factory=DemonstrationPlan)
-
-    def __post_init__(self):
-        if self.vision not in VISION_MODES:
-            raise TrialConfigError(f"vision must be one of {VISION_MODES}, got '{self.vision}'")
-        if self.controller not in CONTROLLERS:
-            raise TrialConfigError(f"controller must be one of {CONTROLLERS}, got '{self.controller}'")
-        if not self.feature_sets:
-            raise TrialConfigError("at least one feature set is needed, e.g. --features 2,3")
-        check_fields(self, ("control_rate_hz", "gain", "clearance_m", "max_axis_deg"), lambda v: v > 0,
-                     TrialConfigError, "{name} must be positive, got {value}")
-        for name in ("object_x_m", "object_y_m", "object_width_m", "object_height_m"):
-            lo, hi = getattr(self, name)
-            if lo > hi:
-                raise TrialConfigError(f"{name}: inverted range ({lo}, {hi}); write (min, max)")
-
-
-@dataclass(frozen=True)
-class TrialResult:
-    """The outcome of one trial for one feature set (all plain values, JSON-ready via :meth:`to_dict`).
-
-    ``failed`` trials could not be run to the end (``reason`` says why); they count as unsuccessful.
-    Errors are NaN where a trial failed before the servo ran.
-    """
-
-    seed: int
-    feature_set: str
-    success: bool
-    failed: bool
-    reason: str | None = None
-    object_center_m: tuple[float, float, float] = (math.nan,) * 3
-    lateral_error_mm: float = math.nan
-    approach_error_mm: float = math.nan
-    axis_error_deg: float = math.nan
-    bracket_margin_mm: float = math.nan
-    table_clearance_mm: float = math.nan
-    feature_error_px_rms: float = math.nan
-    orientation_error_deg_rms: float = math.nan
-    orientation_error_deg_max: float = math.nan
-    position_error_mm_rms: float = math.nan
-    joint_limit_violations: int = 0
-    fov_violations: int = 0
-    table_penetration_steps: int = 0
-    table_penetration_mm: float = 0.0
-    step_time_us_median: float = math.nan
-    track_ok_rate: float = math.nan
-    render_s: float = 0.0
-    track_s: float = 0.0
-    servo_s: float = 0.0
-
-    def to_dict(self) -> dict:
-        return asdict(self)
-
-
-@dataclass(frozen=True)
-class TrialRecord:
-    """A trial with everything needed to plot or replay it (kept only when asked: it is large)."""
-
-    result: TrialResult
-    demonstration: Demonstration | None
-    track: tuple[TrackFrame, ...]
-    desired: DesiredTrajectory | None
-    log: SimulationLog | None
-    scene: Scene | None
+from .grasp_judgement import grasp_pose, judge_grasp, sample_object, table_guard, table_penetration
+from .trial_config import TrialConfig, TrialRecord, TrialResult
 
 
 # ---------------------------------------------------------------------- per-process caches
@@ -208,26 +79,6 @@ def _setup(path: str | None) -> ServoSetup:
 
 
 # ---------------------------------------------------------------------- stages
-def sample_object(rng: np.random.Generator, config: TrialConfig, table: Box) -> Box:
-    """An upright box standing on the table at a random place of the trial region."""
-    width = rng.uniform(*config.object_width_m)
-    height = rng.uniform(*config.object_height_m)
-    top = float(table.center_m[2] + table.size_m[2] / 2)
-    centre = np.array([rng.uniform(*config.object_x_m), rng.uniform(*config.object_y_m), top + height / 2])
-    return Box(centre, np.array([width, width, height]))
-
-
-def grasp_pose(obj: Box, table: Box, config: TrialConfig) -> np.ndarray:
-    """The top grasp of ``obj``: TCP at its centre (kept clear of the table), approach down, closing
-    along world ``y`` (TCP axes x = world x, y = -world y, z = -world z)."""
-    top = float(table.center_m[2] + table.size_m[2] / 2)
-    lowest = top + config.fingertip_beyond_tcp_m + config.table_clearance_m + 0.01
-    G = np.eye(4)
-    G[:3, :3] = np.diag([1.0, -1.0, -1.0])
-    G[:3, 3] = [obj.center_m[0], obj.center_m[1], max(obj.center_m[2], lowest)]
-    return G
-
-
 def track_demonstration(
     demo: Demonstration, model: HandModel, camera: PinholeCamera, options: RenderOptions, seed: int,
     vision: str,
@@ -255,61 +106,6 @@ def track_demonstration(
         start = time.perf_counter()
         track_s += start - t0
     return frames, render_s, track_s
-
-
-def judge_grasp(log: SimulationLog, obj: Box, table: Box, G: np.ndarray, t_close_s: float,
-                config: TrialConfig) -> dict:
-    """The success criteria of the module docstring at the closing time; returns the measures."""
-    k = int(min(np.searchsorted(log.time_s, t_close_s), len(log.time_s) - 1))
-    T = log.transform_tcp_to_world[k]
-    R, p = T[:3, :3], T[:3, 3]
-    offset = G[:3, :3].T @ (p - G[:3, 3])            # TCP offset in the grasp frame (x, y, z)
-    centre_tcp = R.T @ (obj.center_m - p)            # object centre in the TCP frame
-    axis = abs(float(R[:, 1] @ G[:3, 1]))
-    axis_deg = math.degrees(math.acos(min(1.0, axis)))
-    half_width = float(obj.size_m[1]) / 2            # along the closing axis (world y)
-    bracket_mm = 1000 * (float(log.aperture_m[k]) / 2 - (half_width + abs(float(centre_tcp[1]))))
-    tip = p + config.fingertip_beyond_tcp_m * R[:, 2]
-    top = float(table.center_m[2] + table.size_m[2] / 2)
-    # Lowest finger point over the whole approach, not only at closing.
-    tips_z = (log.transform_tcp_to_world[: k + 1, :3, 3]
-              + config.fingertip_beyond_tcp_m * log.transform_tcp_to_world[: k + 1, :3, 2])[:, 2]
-    clearance_mm = 1000 * (float(min(tips_z.min(), tip[2])) - top)
-    measures = {
-        "lateral_error_mm": 1000 * abs(float(offset[0])),
-        "approach_error_mm": 1000 * abs(float(offset[2])),
-        "axis_error_deg": axis_deg,
-        "bracket_margin_mm": bracket_mm,
-        "table_clearance_mm": clearance_mm,
-    }
-    failures = []
-    if measures["lateral_error_mm"] > 1000 * config.clearance_m:
-        failures.append(f"TCP {measures['lateral_error_mm']:.1f} mm aside of the grasp point")
-    if measures["approach_error_mm"] > 1000 * config.clearance_m:
-        failures.append(f"TCP {measures['approach_error_mm']:.1f} mm off along the approach")
-    if axis_deg > config.max_axis_deg:
-        failures.append(f"closing axis {axis_deg:.1f} deg off (limit {config.max_axis_deg:g})")
-    if bracket_mm < 0:
-        failures.append(f"object not between the fingers ({-bracket_mm:.1f} mm short)")
-    if clearance_mm < 1000 * config.table_clearance_m:
-        failures.append(f"fingertips {clearance_mm:.1f} mm from the table")
-    measures["reason"] = "; ".join(failures) if failures else None
-    return measures
-
-
-def table_guard(arm: Arm, scene: Scene, config: TrialConfig) -> TableLimit:
-    """The table limit of a trial: the TCP, the fingertips' centre and both fingertips at the widest
-    aperture kept ``table_clearance_m`` + 1 mm above the table top."""
-    b, half = config.fingertip_beyond_tcp_m, arm.gripper.aperture_max_m / 2
-    top = float(scene.table.center_m[2] + scene.table.size_m[2] / 2)
-    points = [[0.0, 0.0, 0.0], [0.0, 0.0, b], [0.0, half, b], [0.0, -half, b]]
-    return TableLimit(points, top, margin_m=config.table_clearance_m + 0.001)
-
-
-def table_penetration(log: SimulationLog, guard: TableLimit) -> tuple[int, float]:
-    """Control steps with a guard point below the table top, and the worst depth (mm)."""
-    depths = [guard.penetration_m(T) for T in log.transform_tcp_to_world]
-    return int(np.count_nonzero(np.asarray(depths) > 0.0)), 1000.0 * float(max(depths, default=0.0))
 
 
 def _controller(arm: Arm, scene: Scene, feature_set: str, config: TrialConfig):
@@ -381,12 +177,12 @@ def run_trial_record(seed: int, config: TrialConfig) -> list[TrialRecord]:
             records.append(TrialRecord(TrialResult(success=False, failed=True, reason=str(exc), **common),
                                        demo, tuple(track), desired, None, scene))
             continue
-        measures = judge_grasp(log, obj, scene.table, G, demo.closing_time_s, config)
+        judgement = judge_grasp(log, obj, scene.table, G, demo.closing_time_s, config)
         steps, depth_mm = table_penetration(log, table_guard(arm, scene, config))
-        measures.update(table_penetration_steps=steps, table_penetration_mm=depth_mm)
-        reason = measures.pop("reason")
-        result = TrialResult(success=reason is None, failed=False, reason=reason, **measures, **common,
-                             **log_figures(log, demo.closing_time_s), servo_s=time.perf_counter() - start)
+        result = TrialResult(success=judgement.success, failed=False, reason=judgement.reason,
+                             **judgement.measures(), table_penetration_steps=steps,
+                             table_penetration_mm=depth_mm, **common, **log_figures(log, demo.closing_time_s),
+                             servo_s=time.perf_counter() - start)
         records.append(TrialRecord(result, demo, tuple(track), desired, log, scene))
     return records
 
