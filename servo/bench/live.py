@@ -1,13 +1,13 @@
 """Bench section ``live``: the live loop on recorded pinch demonstrations played in real time.
 
-For each trial seed the demonstration of the grasp trial (:func:`servo.trials.trial_grasp`,
-:func:`servo.demonstration.make_demonstration`) is rendered with the trials' glove camera (640x480,
+For each trial seed the demonstration of the grasp trial (:func:`servo.experiments.trials.trial_grasp`,
+:func:`servo.teleop.demonstration.make_demonstration`) is rendered with the trials' glove camera (640x480,
 30 fps) into a frame folder and played with ``--realtime`` through :mod:`servo.live` (3 points,
 100 Hz). Measured against the targets of issue 12: glass-to-command latency p50 <= 10 ms and
 p99 <= 30 ms, zero missed control deadlines; the same sample with the tracker slowed to 50 ms a
 frame (drops counted, latency bounded); and the live grasp judged by the offline trial's success
-criteria (:func:`servo.trials.judge_grasp` at the demonstration's closing time), next to the offline
-trial of the same seed (render, track, smooth, servo).
+criteria (:func:`servo.experiments.grasp_judgement.judge_grasp` at the demonstration's closing
+time), next to the offline trial of the same seed (render, track, smooth, servo).
 """
 
 from __future__ import annotations

@@ -1,7 +1,7 @@
 """Bench section ``tracking``: accuracy and speed of hand posture tracking.
 
 Sequences: the project's own renderer (every kind of :data:`handposture.sequences.SEQUENCE_KINDS`),
-grasp-trial demonstrations as :mod:`servo.trials` renders them (the trials' glove camera 0.7 m
+grasp-trial demonstrations as :mod:`servo.experiments.trials` renders them (the trials' glove camera 0.7 m
 obliquely above the hand, palm dots seen at ~40 degrees and often touching in the image), and the
 four samples in ``../shared/data`` (another renderer). Per sequence: ok-rate (over frames
 whose three palm dots are visible), wrist rotation and translation error, 3D error of visible and
@@ -87,7 +87,8 @@ def _ambiguity(truths, model, camera) -> dict:
             "oracle_abduction_tip_mm_median": float(np.median(oracle)) if oracle else None}
 
 
-#: Grasp-trial seeds whose demonstrations are tracked (rendered as in :func:`servo.trials.run_trial_record`).
+#: Grasp-trial seeds whose demonstrations are tracked (rendered as in
+#: :func:`servo.experiments.trials.run_trial_record`).
 DEMO_SEEDS = (0, 1, 2)
 
 

@@ -10,6 +10,7 @@ from __future__ import annotations
 import sys
 import time
 from pathlib import Path
+from typing import NamedTuple
 
 from ..errors import UsageError
 from ..outputs import check_output_file
@@ -53,12 +54,40 @@ def _hand_model(args, track_path: Path):
     return load_hand_model(beside if beside.is_file() else None)
 
 
-def run(args) -> int:
-    from servo.control.log_file import load_playback
-    from servo.viewer import MeshcatServer, write_page
-    from servo.viewer.animation import Inspection
+class _Inputs(NamedTuple):
+    """What the viewer shows: a servo log with its arm and scene, a posture track, a truth track."""
 
+    playback: object | None
+    track: list | None
+    truth: list | None
+    model: object | None
+    arm: object | None
+    scene: object | None
+    transform: object | None
+
+
+def run(args) -> int:
     path = Path(args.input)
+    _check_options(args, path)
+    inputs = _load_inputs(args, path)
+    if args.html:
+        from servo.viewer import write_page
+
+        out = write_page(args.html, track=inputs.track, truth=inputs.truth, hand_model=inputs.model,
+                         playback=inputs.playback, arm=inputs.arm, scene=inputs.scene,
+                         transform_handcam_to_display=inputs.transform, title=f"handservo: {path.name}",
+                         fps=args.fps)
+        print(f"wrote {out}")
+        return 0
+    if args.host != "127.0.0.1":
+        print(f"handservo view: warning: serving on {args.host}, not loopback: anyone who can reach it "
+              "can see and change the scene", file=sys.stderr)
+    _serve(args, path, inputs)
+    return 0
+
+
+def _check_options(args, path: Path) -> None:
+    """Refuse a missing input, a bad port or duration, an unwritable page path."""
     if not path.exists():
         raise UsageError(f"{path}: no such file; pass a posture track (.jsonl) or a servo log (.npz)")
     if args.port is not None and not 0 < args.port < 65536:
@@ -67,6 +96,12 @@ def run(args) -> int:
         raise UsageError("--seconds must not be negative")
     if args.html:
         check_output_file(args.html, "--html")
+
+
+def _load_inputs(args, path: Path) -> _Inputs:
+    """The servo log or posture track of ``path``, the ``--track`` and ``--truth`` beside it."""
+    from servo.control.log_file import load_playback
+
     playback = track = truth = model = arm = scene = None
     if _is_npz(path):
         playback = load_playback(path)
@@ -91,41 +126,43 @@ def run(args) -> int:
         from servo.viewer.page import beside_scene
 
         transform = beside_scene(scene)
+    return _Inputs(playback, track, truth, model, arm, scene, transform)
 
-    if args.html:
-        out = write_page(args.html, track=track, truth=truth, hand_model=model, playback=playback, arm=arm,
-                         scene=scene, transform_handcam_to_display=transform, title=f"handservo: {path.name}",
-                         fps=args.fps)
-        print(f"wrote {out}")
-        return 0
 
-    if args.host != "127.0.0.1":
-        print(f"handservo view: warning: serving on {args.host}, not loopback: anyone who can reach it "
-              "can see and change the scene", file=sys.stderr)
+def _serve(args, path: Path, inputs: _Inputs) -> None:
+    """Serve the inputs on a meshcat server until Ctrl-C, SIGTERM or ``--seconds``."""
+    from servo.viewer import MeshcatServer
+    from servo.viewer.animation import Inspection
+
     with MeshcatServer(port=args.port, host=args.host) as server:
         insp = Inspection(server.visualizer(), fps=args.fps)
-        if track is not None:
-            insp.add_track(track, model, transform_camera_to_display=transform)
-        if truth is not None:
-            insp.add_track(truth, model, truth=True, transform_camera_to_display=transform)
-        if playback is not None:
-            insp.add_servo(playback, arm, scene)
+        if inputs.track is not None:
+            insp.add_track(inputs.track, inputs.model, transform_camera_to_display=inputs.transform)
+        if inputs.truth is not None:
+            insp.add_track(inputs.truth, inputs.model, truth=True,
+                           transform_camera_to_display=inputs.transform)
+        if inputs.playback is not None:
+            insp.add_servo(inputs.playback, inputs.arm, inputs.scene)
         insp.finish(play=True)
         try:  # from the address on, Ctrl-C and SIGTERM end the serving normally
             print(f"meshcat viewer of {path.name}: {server.web_url}", flush=True)
             print("open it in a browser; Ctrl-C stops the server", file=sys.stderr, flush=True)
-            if args.seconds is None:
-                while server.process.poll() is None:
-                    time.sleep(0.5)
-            else:
-                end = time.monotonic() + args.seconds
-                while time.monotonic() < end and server.process.poll() is None:
-                    time.sleep(min(0.2, max(0.0, end - time.monotonic())))
+            _wait(server, args.seconds)
         except KeyboardInterrupt:
             pass
         if server.process.poll() is not None:
             raise UsageError("the meshcat server stopped unexpectedly; start 'handservo view' again")
-    return 0
+
+
+def _wait(server, seconds: float | None) -> None:
+    """Until the server stops, or for ``seconds`` (``None``: for ever)."""
+    if seconds is None:
+        while server.process.poll() is None:
+            time.sleep(0.5)
+        return
+    end = time.monotonic() + seconds
+    while time.monotonic() < end and server.process.poll() is None:
+        time.sleep(min(0.2, max(0.0, end - time.monotonic())))
 
 
 def _load_track(path):

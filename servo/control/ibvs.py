@@ -4,7 +4,7 @@
 
     \\dot q = J_s^{+} \\left( \\dot s^* - \\lambda (s - s^*) \\right)
 
-with ``J_s = ds/dq`` (:class:`~servo.features.GripperPointFeatures`) and ``J⁺`` its pseudo-inverse
+with ``J_s = ds/dq`` (:class:`~servo.control.features.GripperPointFeatures`) and ``J⁺`` its pseudo-inverse
 (minimum-norm least squares, :func:`numpy.linalg.lstsq`, singular values below ``rcond`` dropped).
 With ``feed_forward=False`` it is the textbook ``q̇ = -λ J_s⁺ (s - s*)``.
 
@@ -13,7 +13,7 @@ With ``feed_forward=False`` it is the textbook ``q̇ = -λ J_s⁺ (s - s*)``.
    run past their URDF range and features can leave the image (the simulation counts both as
    violations; nonzero counts are expected here, not a bug). The only safeguard is that, by default
    (``scale_to_velocity_limits=True``), a command beyond the joint velocity limits is scaled down
-   uniformly (direction kept). Use :class:`servo.controller.QPController` for a limited controller.
+   uniformly (direction kept). Use :class:`servo.control.controller.QPController` for a limited controller.
 """
 
 from __future__ import annotations
@@ -28,7 +28,7 @@ from .state import ControlOutput, ControlState, SolveStatus
 
 
 class IBVSController:
-    """``q̇ = -λ J⁺ (s - s*) (+ J⁺ ṡ*)``; :meth:`step` as :meth:`servo.controller.QPController.step`.
+    """``q̇ = -λ J⁺ (s - s*) (+ J⁺ ṡ*)``; :meth:`step` as :meth:`servo.control.controller.QPController.step`.
 
     Enforces no joint position or field-of-view limit (see the module docstring): a baseline.
     """

@@ -1,6 +1,6 @@
 """What the viewer plays of a servo run, and the file it is kept in.
 
-:class:`ServoPlayback` holds the parts of a :class:`servo.simulation.SimulationLog` the viewer draws:
+:class:`ServoPlayback` holds the parts of a :class:`servo.control.simulation.SimulationLog` the viewer draws:
 time, joints, gripper pose and aperture, features ``s`` and ``s*``, the desired gripper pose, and which
 robot and feature point set the run used. The file is a NumPy ``.npz`` archive (no pickles) with
 those arrays under the same names plus ``robot`` and ``point_set`` as 0-d strings::
@@ -89,7 +89,8 @@ class ServoPlayback:
 
     @classmethod
     def from_log(cls, log, robot: str, point_set: str) -> ServoPlayback:
-        """From a :class:`servo.simulation.SimulationLog` of ``robot`` with feature set ``point_set``."""
+        """From a :class:`servo.control.simulation.SimulationLog` of ``robot`` with feature set
+        ``point_set``."""
         return cls(log.time_s, log.q, log.transform_tcp_to_world, log.aperture_m, log.s_px, log.s_star_px,
                    log.desired_transform_tcp_to_world, robot, point_set)
 

@@ -108,7 +108,7 @@ class SimulationLog:
     aperture_m, aperture_command_m:
         (K,) gripper aperture and its command.
     status:
-        (K,) solver status strings (:class:`~servo.controller_state.SolveStatus` values).
+        (K,) solver status strings (:class:`~servo.control.state.SolveStatus` values).
     step_time_s, solve_time_s:
         (K,) controller step and QP solve wall times.
     frame_received:
@@ -170,8 +170,8 @@ def simulate(controller, trajectory: FeatureTrajectory, q0: np.ndarray,
     Parameters
     ----------
     controller:
-        A :class:`~servo.controller.QPController` or :class:`~servo.ibvs.IBVSController` (any object with
-        ``features`` and ``step(q, s_px, s_star_px, s_star_dot_px_s)``).
+        A :class:`~servo.control.controller.QPController` or :class:`~servo.control.ibvs.IBVSController`
+        (any object with ``features`` and ``step(q, s_px, s_star_px, s_star_dot_px_s)``).
     trajectory:
         Desired features ``s*(t)``, ``ṡ*(t)`` (same point set as the controller), optional poses and
         aperture command; time 0 of the simulation is the trajectory's first sample.

@@ -1,8 +1,8 @@
 """What a controller sees at one step (:class:`ControlState`) and what it returns (:class:`ControlOutput`).
 
-Tasks (:mod:`servo.tasks`) and limits (:mod:`servo.limits`) read the state and return pieces of the QP;
-the controller only adds them up. The state is one mutable object per controller, refreshed in place at
-every step to keep the control loop free of allocations.
+Tasks (:mod:`servo.control.tasks`) and limits (:mod:`servo.control.limits`) read the state and return
+pieces of the QP; the controller only adds them up. The state is one mutable object per controller,
+refreshed in place at every step to keep the control loop free of allocations.
 """
 
 from __future__ import annotations

@@ -1,7 +1,7 @@
 """``handservo compare``: the 2- against the 3-point controller (and 4) on the same grasp trials.
 
 :func:`compare` runs the trials of seeds ``0 .. n-1`` for every feature set, keeps one trial whole
-per feature set (the first seed that ran), writes the comparison report (:mod:`servo.report`) and,
+per feature set (the first seed that ran), writes the comparison report (:mod:`servo.experiments.report`) and,
 for that trial, one meshcat page per feature set (:func:`servo.viewer.page.write_trial_page`).
 """
 

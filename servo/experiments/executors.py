@@ -1,6 +1,6 @@
 """Where grasp-trial sweeps run: this process, a local process pool, or a Dask cluster.
 
-All three are ``concurrent.futures`` executors to :func:`servo.trials.run_trials` (Dask through
+All three are ``concurrent.futures`` executors to :func:`servo.experiments.trials.run_trials` (Dask through
 ``Client.get_executor()``), so a sweep moves to a cluster without code changes.
 """
 

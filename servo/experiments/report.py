@@ -1,7 +1,7 @@
 """Comparison reports: grasp-trial results and logs turned into figures, tables and plots.
 
-:func:`summarize` reduces :class:`servo.trials.TrialResult` lists to the figures of the report, per
-feature set; :func:`write_report` writes ``report.json``, ``report.md`` and the PNG plots:
+:func:`summarize` reduces :class:`servo.experiments.trial_config.TrialResult` lists to the figures of
+the report, per feature set; :func:`write_report` writes ``report.json``, ``report.md`` and the PNG plots:
 
 * ``image_trajectories.png``: the gripper cues' image trajectories, desired against real, for each
   feature set (the paper's figure 16);

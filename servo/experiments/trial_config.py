@@ -40,7 +40,7 @@ class TrialConfig:
     control_rate_hz, settle_s:
         Control rate, and time simulated after the demonstration ends.
     noise_px, drop_probability, latency_s, depth_error, camera_rate_hz:
-        Robot camera imperfections (see :class:`servo.simulation.SimulationConfig`).
+        Robot camera imperfections (see :class:`servo.control.simulation.SimulationConfig`).
     vision:
         ``"tracker"`` (render and track: the real chain) or ``"truth"`` (the demonstration's true
         postures; an ablation that isolates the servo).

@@ -5,14 +5,15 @@ One trial (seed ``k``):
 1. an object (an upright box) is placed on the table at a random place of the trial region, with a
    random width and height; the grasp is a top grasp at its centre, closing along world ``y``;
 2. an operator's demonstration reaching for it and closing a pinch is made
-   (:mod:`servo.demonstration`), **rendered** as a glove video by the project's renderer and
+   (:mod:`servo.teleop.demonstration`), **rendered** as a glove video by the project's renderer and
    **tracked** by the project's tracker (``vision="truth"`` skips the two for ablations only);
-3. the tracked posture track becomes the desired gripper trajectory (:mod:`servo.desired`) and, for
+3. the tracked posture track becomes the desired gripper trajectory (:mod:`servo.teleop.desired`) and, for
    each feature set (``"2"``, ``"3"``, ...), the desired features ``s*(t)``, ``ṡ*(t)``;
 4. the arm, started at the inverse kinematics of the first desired pose, servoes on them in the
-   closed-loop simulation (:mod:`servo.simulation`) with camera noise, frame drops and latency;
-5. at the closing time of the demonstration the grasp is judged (and the servo errors are reported
-   over the approach, up to that time): **success** when the object lies
+   closed-loop simulation (:mod:`servo.control.simulation`) with camera noise, frame drops and latency;
+5. at the closing time of the demonstration the grasp is judged
+   (:func:`servo.experiments.grasp_judgement.judge_grasp`; the servo errors are reported over the
+   approach, up to that time): **success** when the object lies
    between the fingers (the half aperture exceeds the object's half width plus its offset along the
    closing axis), the TCP is within ``clearance_m`` of the grasp point across the closing axis (along
    the approach and sideways), the closing axis is within ``max_axis_deg`` of the object's grasp axis,
@@ -261,9 +262,9 @@ def run_trials(seeds: Iterable[int], config: TrialConfig, executor: Executor | N
     progress:
         ``progress(done, total)`` is called after each seed (seeds taken from ``store`` count as done).
     store:
-        A :class:`servo.trial_store.TrialStore`: the feature sets of a seed it holds are not run again,
-        and each seed's results are added to it as soon as they come (a worker that died is not stored,
-        so that seed runs again next time).
+        A :class:`servo.experiments.trial_store.TrialStore`: the feature sets of a seed it holds are not
+        run again, and each seed's results are added to it as soon as they come (a worker that died is
+        not stored, so that seed runs again next time).
 
     Returns
     -------

@@ -2,7 +2,7 @@
 
 Teleoperation consoles engage a clutch: at that moment the operator's hand pose is tied to the
 gripper's current pose, and from then on only the hand's motion is applied. With the desired TCP
-poses ``(R_i, p_i)`` of the absolute mapping (:mod:`servo.setup`: positions already scaled and turned
+poses ``(R_i, p_i)`` of the absolute mapping (:mod:`servo.teleop.mapping`: positions already scaled and turned
 into the robot's world) and the first tracked sample ``k``, the clutched poses on an anchor
 ``(R_a, a)`` are
 

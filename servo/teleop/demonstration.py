@@ -2,10 +2,10 @@
 
 A demonstration is made backwards from the grasp the robot should perform. For every frame the
 desired TCP pose in the robot world ``T = (R, p)`` is mapped back into the glove camera by the
-inverse of the setup's similarity (:meth:`servo.setup.ServoSetup.transform_handcam_to_robot`),
+inverse of the setup's similarity (:meth:`servo.teleop.mapping.ServoSetup.transform_handcam_to_robot`),
 ``p_cam = M^{-1}(p)``, ``R_cam = R_map^T R``; the finger angles of that frame give, by forward
 kinematics, the grasp frame of the hand in its own frame, ``(g_h, R_h)``
-(:func:`servo.desired.grasp_frame` on the thumb and index tips and the palm normal ``Y``); the
+(:func:`servo.teleop.desired.grasp_frame` on the thumb and index tips and the palm normal ``Y``); the
 wrist is then ``R_wrist = R_cam R_h^T``, ``t_wrist = p_cam - R_wrist g_h``, so that the tracked hand
 (if tracking were perfect) maps exactly onto the desired TCP pose.
 

@@ -1,6 +1,7 @@
 """From a posture track to the desired gripper trajectory and the desired image features s*(t).
 
-For each tracked frame, in the glove camera frame, with thumb tip ``m_T`` and index tip ``m_I``:
+The grasp of each frame is that of :mod:`servo.teleop.grasp`: for each tracked frame, in the glove
+camera frame, with thumb tip ``m_T`` and index tip ``m_I``:
 
 * grasp point (the TCP origin): ``p = (m_T + m_I) / 2``;
 * closing axis (TCP y, the direction the fingers move along): ``y = (m_I - m_T) / |m_I - m_T|``;
@@ -12,7 +13,7 @@ For each tracked frame, in the glove camera frame, with thumb tip ``m_T`` and in
   the mapping and clamped to the gripper's range.
 
 Positions go to the robot world by the setup's similarity (glove camera pose, then the master-slave
-mapping, :mod:`servo.setup`), orientations by its rotation. Frames that are not ok, isolated
+mapping, :mod:`servo.teleop.mapping`), orientations by its rotation. Frames that are not ok, isolated
 outliers and jumps (steps faster than the setup's speed limits) are *bridged*: replaced by a
 minimum-jerk blend ``sigma(tau) = 10 tau^3 - 15 tau^4 + 6 tau^5`` between the good samples on either
 side (positions linearly in sigma, rotations by slerp in sigma), stretched over the time the step

@@ -66,13 +66,13 @@ class ServoSetup:
         Added to the gap between the thumb and index tip surfaces to get the gripper aperture.
     hand_smoothing_s:
         Standard deviation (seconds) of the smoothing of the thumb-index grasp geometry in the hand
-        frame (:func:`servo.desired.smooth_hand_grasps`); 0 for none.
+        frame (:func:`servo.teleop.desired.smooth_hand_grasps`); 0 for none.
     axis_min_gap_m:
         Below this distance between the thumb and index tip centres the closing axis is held
-        (:func:`servo.desired.hold_closing_axis`); 0 for never.
+        (:func:`servo.teleop.desired.hold_closing_axis`); 0 for never.
     axis_smoothing_s:
         Standard deviation (seconds) of the longer average of the closing axis' direction
-        (:func:`servo.desired.smooth_hand_grasps`); at most ``hand_smoothing_s`` for none.
+        (:func:`servo.teleop.desired.smooth_hand_grasps`); at most ``hand_smoothing_s`` for none.
     """
 
     transform_handcam_to_operator: np.ndarray

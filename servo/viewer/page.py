@@ -125,7 +125,7 @@ def write_trial_page(path: str | os.PathLike, log, *, robot: str | None = None, 
     Parameters
     ----------
     log:
-        A :class:`ServoPlayback`, or a :class:`servo.simulation.SimulationLog` with ``robot`` and
+        A :class:`ServoPlayback`, or a :class:`servo.control.simulation.SimulationLog` with ``robot`` and
         ``point_set`` naming its robot and feature point set.
     track, hand_model, truth:
         The posture track that made the desired trajectory (and its ground truth).
