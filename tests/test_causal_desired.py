@@ -8,9 +8,9 @@ import numpy as np
 import pytest
 
 from handposture.model import load_hand_model
-from servo.desired import HandGrasp
 from servo.live.causal_desired import CausalDesiredGrasp
-from servo.setup import load_setup
+from servo.teleop.grasp import HandGrasp
+from servo.teleop.mapping import load_setup
 
 
 def _grasps(rng, n):

@@ -8,9 +8,9 @@ import time
 
 import pytest
 
-from servo import executors
 from servo.cli import main
-from servo.cli_trials import plain_progress
+from servo.experiments import executors
+from servo.experiments.progress import plain_progress
 
 pytest.importorskip("dask.distributed")
 

@@ -13,8 +13,9 @@ from dataclasses import replace
 
 import pytest
 
-from servo.trial_store import TrialStore, config_hash
-from servo.trials import TrialConfig, run_trials
+from servo.experiments.trial_config import TrialConfig
+from servo.experiments.trial_store import TrialStore, config_hash
+from servo.experiments.trials import run_trials
 
 FAST = TrialConfig(vision="truth", feature_sets=("2", "3"), settle_s=0.1)
 
@@ -29,7 +30,7 @@ def _outcome(results) -> list[dict]:
 
 
 def _counting_run_trial(monkeypatch):
-    import servo.trials as trials
+    import servo.experiments.trials as trials
 
     ran = []
     real = trials.run_trial
@@ -70,11 +71,11 @@ def test_a_line_cut_short_is_dropped_and_runs_again(tmp_path):
 
 
 def test_a_folder_or_a_missing_folder_is_refused(tmp_path):
-    from servo.errors import UsageError
+    from servo.errors import TrialStoreError
 
-    with pytest.raises(UsageError, match="is a folder"):
+    with pytest.raises(TrialStoreError, match="is a folder"):
         TrialStore(tmp_path, FAST)
-    with pytest.raises(UsageError, match="does not exist"):
+    with pytest.raises(TrialStoreError, match="does not exist"):
         TrialStore(tmp_path / "nope" / "r.jsonl", FAST)
 
 

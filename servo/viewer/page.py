@@ -24,9 +24,9 @@ from handposture.track import TrackFrame
 from robots.arm import Arm
 from robots.scene import Scene
 
+from ..control.log_file import ServoPlayback
 from .animation import DEFAULT_FPS, Inspection
 from .draw import View
-from .log_file import ServoPlayback
 from .server import MeshcatServer, ViewerError
 
 _EXTERNAL = re.compile(r"""(?:\b(?:src|href)\s*=\s*["']?\s*(?:https?:)?//[^\s"'>]+)"""
@@ -125,7 +125,7 @@ def write_trial_page(path: str | os.PathLike, log, *, robot: str | None = None, 
     Parameters
     ----------
     log:
-        A :class:`ServoPlayback`, or a :class:`servo.simulation.SimulationLog` with ``robot`` and
+        A :class:`ServoPlayback`, or a :class:`servo.control.simulation.SimulationLog` with ``robot`` and
         ``point_set`` naming its robot and feature point set.
     track, hand_model, truth:
         The posture track that made the desired trajectory (and its ground truth).
