@@ -26,7 +26,7 @@ from ..live.session import LiveSession
 from ..teleop.demonstration import make_demonstration
 
 #: Seeds of the samples (the first is also played with the slowed tracker).
-SEEDS = (0, 1, 2)
+SEEDS = (0, 1, 2, 3, 4, 5)
 
 #: The slowed tracker's time per frame, seconds.
 SLOW_TRACKER_S = 0.05

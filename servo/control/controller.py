@@ -42,7 +42,7 @@ from .features import GripperPointFeatures
 from .limits import ConfigurationLimit, FieldOfViewLimit, Limit, TableLimit, VelocityLimit
 from .qp import INF, Problem, make_backend
 from .state import ControlOutput, ControlState, SolveStatus
-from .tasks import DampingTask, FeatureTask, PostureTask, Task
+from .tasks import DampingTask, FeatureTask, PoseTask, PostureTask, Task
 
 
 class QPController:
@@ -107,9 +107,10 @@ class QPController:
     def default(cls, features: GripperPointFeatures, dt_s: float, gain: float = 10.0,
                 posture_weight: float = 0.1, posture_gain: float = 1.0, damping: float = 1e-4,
                 fov_margin_px: float = 20.0, solver: str = "osqp", solver_options: dict | None = None,
-                q_ref: np.ndarray | None = None, table: TableLimit | None = None) -> QPController:
+                q_ref: np.ndarray | None = None, table: TableLimit | None = None,
+                pose: PoseTask | None = None) -> QPController:
         """The controller of the issue: feature + posture + damping tasks; velocity, position, FoV limits
-        (and the ``table`` limit, when given).
+        (and the ``table`` limit, when given; and the ``pose`` task, the three points' tie-breaker).
 
         The two regularising tasks come first: the sum of the objectives is the same in any order up to
         rounding, and this order rounds as the controller always has (``P = H_feature + 2 (w_p + w_d) I``).
@@ -119,6 +120,8 @@ class QPController:
                              weight=posture_weight),
                  DampingTask(damping),
                  FeatureTask(gain=gain)]
+        if pose is not None:
+            tasks.append(pose)
         limits = [VelocityLimit(arm.limits.velocity_rad_s),
                   ConfigurationLimit(arm.limits.lower_rad, arm.limits.upper_rad),
                   FieldOfViewLimit(features.camera, features.n_points, margin_px=fov_margin_px)]
@@ -127,7 +130,7 @@ class QPController:
         return cls(features, tasks, limits, dt_s, solver=solver, solver_options=solver_options)
 
     # ------------------------------------------------------------------ building
-    def set_state(self, q, s_px, s_star_px, s_star_dot_px_s) -> None:
+    def set_state(self, q, s_px, s_star_px, s_star_dot_px_s, transform_tcp_to_world_star=None) -> None:
         """Update the features at ``q`` and store the step's inputs (``s_px=None``: the model features).
 
         The state refers to the given arrays (no copies) until the next call.
@@ -138,6 +141,7 @@ class QPController:
         st.s_px = self.features.s_px if s_px is None else s_px
         st.s_star_px = s_star_px
         st.s_star_dot_px_s = self._zero_rate if s_star_dot_px_s is None else s_star_dot_px_s
+        st.transform_tcp_to_world_star = transform_tcp_to_world_star
 
     def build(self) -> None:
         """Add up the tasks' objectives and the limits' bounds into the controller's QP buffers.
@@ -225,7 +229,8 @@ class QPController:
         return self._zero.copy(), SolveStatus.STOPPED, time.perf_counter() - t0
 
     def step(self, q: np.ndarray, s_px: np.ndarray | None, s_star_px: np.ndarray,
-             s_star_dot_px_s: np.ndarray | None = None) -> ControlOutput:
+             s_star_dot_px_s: np.ndarray | None = None,
+             transform_tcp_to_world_star: np.ndarray | None = None) -> ControlOutput:
         """One control step: features and Jacobian at ``q``, QP build and solve.
 
         Parameters
@@ -236,13 +241,15 @@ class QPController:
             Measured features (2n,), or ``None`` to use the model projection at ``q``.
         s_star_px, s_star_dot_px_s:
             Desired features and rate (2n,); a ``None`` rate means zero (no feed-forward).
+        transform_tcp_to_world_star:
+            The desired TCP pose (4, 4), for a :class:`~servo.control.tasks.PoseTask` (optional).
 
         A point behind the camera (Jacobian undefined) gives the ``stopped`` command, not an exception.
         """
         t0 = time.perf_counter()
         try:
             q = np.asarray(q, dtype=float)
-            self.set_state(q, s_px, s_star_px, s_star_dot_px_s)
+            self.set_state(q, s_px, s_star_px, s_star_dot_px_s, transform_tcp_to_world_star)
         except FeatureVisibilityError:              # a point behind the camera: stop safely
             return ControlOutput(self._zero.copy(), SolveStatus.STOPPED, time.perf_counter() - t0, 0.0)
         self.build()

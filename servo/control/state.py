@@ -45,6 +45,9 @@ class ControlState:
         Measured features (2n,), pixels (the model features when no measurement is given).
     s_star_px, s_star_dot_px_s:
         Desired features (2n,) and their rate (2n,), pixels and pixels per second.
+    transform_tcp_to_world_star:
+        The desired TCP pose (4, 4) the features were projected from, when the caller knows it (for
+        :class:`~servo.control.tasks.PoseTask`), else None.
     dt_s:
         Control period, seconds: limits hold over the next step of this length.
     """
@@ -57,6 +60,7 @@ class ControlState:
         self.s_px = np.zeros(n)
         self.s_star_px = np.zeros(n)
         self.s_star_dot_px_s = np.zeros(n)
+        self.transform_tcp_to_world_star: np.ndarray | None = None
 
     @property
     def feature_error_px(self) -> np.ndarray:

@@ -189,7 +189,7 @@ class ControlThread:
             except ServoError:                     # a desired pose the camera cannot see: hold
                 s_star = self._s_star
         if state is not None and not self.mailbox.hold and self._s_star is not None and T_star is not None:
-            out = self.controller.step(js.q, None, s_star, s_star_dot)
+            out = self.controller.step(js.q, None, s_star, s_star_dot, T_star)
             status, q_dot, step_s, solve_s = str(out.status), out.q_dot, out.step_time_s, out.solve_time_s
             self.robot.send_joint_velocity(q_dot)
             self.robot.send_gripper(a_cmd)

@@ -24,6 +24,7 @@ from robots.scene import Scene
 
 from ..control.controller import QPController
 from ..control.features import GripperPointFeatures
+from ..control.tasks import PoseTask
 from ..teleop.mapping import ServoSetup
 from .causal_desired import CausalDesiredGrasp
 from .loop import LiveConfig, LiveResult, run_live
@@ -51,6 +52,7 @@ class LiveSession:
     tracker_delay_s: float = 0.0
     robot: RobotInterface | None = None
     table_limit: bool = True
+    pose_task: bool = True
 
     def __post_init__(self):
         self.config = LiveConfig(control_rate_hz=self.rate_hz, source_timeout_s=self.timeout_s,
@@ -67,13 +69,19 @@ class LiveSession:
     def controller(self) -> QPController:
         """The offline trials' controller: the same tasks and limits, the table guard among them (the
         TCP and the fingertips kept above the table: without it a fast first approach dived through
-        the table and the three points settled on another pose with the same image)."""
+        the table), and the low-weight :class:`~servo.control.tasks.PoseTask` on the desired pose
+        (``pose_task``): a live run starts at the first estimate, whose closing axis is still far off,
+        and on the fast turn that follows three points alone settled on another pose with the same
+        image (bench live seed 2: 105 mm aside). Offline the arm starts on a smoothed trajectory and
+        follows it closely, and the trials keep the controller without it."""
         from ..experiments.grasp_judgement import table_guard
         from ..experiments.trial_config import TrialConfig
 
         features = GripperPointFeatures(self.arm, self.scene.camera, self.point_set)
         table = table_guard(self.arm, self.scene, TrialConfig()) if self.table_limit else None
-        return QPController.default(features, 1.0 / self.rate_hz, gain=GAIN, solver=self.solver, table=table)
+        pose = PoseTask(GAIN) if self.pose_task else None
+        return QPController.default(features, 1.0 / self.rate_hz, gain=GAIN, solver=self.solver, table=table,
+                                    pose=pose)
 
     def estimator(self) -> CausalDesiredGrasp:
         gripper = self.arm.gripper
