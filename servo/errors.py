@@ -62,3 +62,7 @@ class OutputPathError(ServoError):
 class GloveSequenceError(ServoError):
     """A glove sequence cannot be rendered or tracked as asked (unknown kind, bad frame count, seed or
     rate, missing input)."""
+
+
+class BenchError(ServoError):
+    """A bench run asked for something that does not exist (an unknown section)."""

@@ -15,7 +15,7 @@ from collections.abc import Callable
 
 from handposture.atomic import atomic_open
 
-from ..errors import UsageError
+from ..errors import BenchError
 
 #: Section name -> module implementing it, in the order the sections run.
 SECTIONS: dict[str, str] = {
@@ -34,7 +34,7 @@ def run_bench(only: list[str] | None = None, quick: bool = False,
     names = list(SECTIONS) if not only else only
     unknown = [n for n in names if n not in SECTIONS]
     if unknown:
-        raise UsageError(f"unknown bench section(s) {unknown}; choose from {sorted(SECTIONS)}")
+        raise BenchError(f"unknown bench section(s) {unknown}; choose from {sorted(SECTIONS)}")
     results: dict = {"meta": {"python": platform.python_version(), "machine": platform.machine(),
                               "quick": quick, "started": time.strftime("%Y-%m-%dT%H:%M:%S")}}
     for name in names:

@@ -1,21 +1,21 @@
-"""A causal desired-grasp estimator: the live counterpart of :func:`servo.desired.desired_from_track`.
+"""A causal desired-grasp estimator: the live counterpart of :func:`servo.teleop.desired.desired_from_track`.
 
 It gives the same outputs as the offline smoother — the desired TCP pose, the gripper aperture and
 their rates — but from the frames seen so far only, updated frame by frame. Per tracked frame ``k``
 at time ``t_k``:
 
-1. **Hand-frame grasp geometry** (:func:`servo.desired.hand_grasp`): the thumb-index midpoint
+1. **Hand-frame grasp geometry** (:func:`servo.teleop.grasp.hand_grasp`): the thumb-index midpoint
    ``g_k`` and gap vector ``d_k`` in the hand frame, where they change only as the fingers move.
    They are replaced by their exponentially weighted mean over the frames seen so far, the causal
    counterpart of the offline Gaussian-weighted mean (time constant ``tau = hand_smoothing_s`` of the
-   setup, a frame with an inferred tip weighing :data:`servo.desired.OCCLUDED_WEIGHT`):
+   setup, a frame with an inferred tip weighing :data:`servo.teleop.grasp.OCCLUDED_WEIGHT`):
    ``x_k = sum_{j<=k} w_j e^{-(t_k - t_j) / tau} z_j / sum_{j<=k} w_j e^{-(t_k - t_j) / tau}``.
    Normalised by the weights seen, the first frames do not stand for a long history: the second
    frame already weighs as much as the first (a filter started on its first sample kept a wrong
    first closing axis for seconds).
    Before smoothing, the **closing axis is held** while the tips are closer than ``axis_min_gap_m``
    (the direction of the last wider frame, with the frame's own gap length), as
-   :func:`servo.desired.hold_closing_axis` does.
+   :func:`servo.teleop.grasp.hold_closing_axis` does.
 2. **Closing axis over a longer window**: as offline (``axis_smoothing_s`` of the setup), the gap's
    direction is that of a second exponential average of the gaps with the time constant
    ``tau_axis = axis_smoothing_s``, its length that of the short one. A pinch's direction is held
@@ -23,7 +23,7 @@ at time ``t_k``:
    tips' depth errors cancel (without it, the live closing axis swung by tens of degrees a second and
    its image rate drove the arm off the three points' pose).
 3. **Grasp pose in the robot world** by the setup's mapping
-   (:func:`servo.desired.grasp_sample_from_hand`): ``z_k = (p_k, R_k, a_k)``.
+   (:func:`servo.teleop.grasp.grasp_sample_from_hand`): ``z_k = (p_k, R_k, a_k)``.
 4. **Alpha-beta filter** on position, rotation and aperture, with rate states ``(v, ω, ȧ)``:
    prediction ``p̂ = p + v Δt``, ``R̂ = exp([ω Δt]) R``, ``â = a + ȧ Δt``; innovation
    ``r_p = z_p - p̂``, ``r_R = log(z_R R̂^T)``, ``r_a = z_a - â``, each clipped to what the setup's
@@ -150,7 +150,7 @@ class CausalDesiredGrasp:
         self.held = 0
 
     def _hold_axis(self, gap: np.ndarray) -> np.ndarray:
-        """Step 2 on a frame's own gap (as :func:`servo.desired.hold_closing_axis`, before smoothing):
+        """Step 2 on a frame's own gap (as :func:`servo.teleop.grasp.hold_closing_axis`, before smoothing):
         below ``axis_min_gap_m`` the direction of the last wider gap, with this gap's length."""
         length = float(np.linalg.norm(gap))
         if length >= self.setup.axis_min_gap_m or self.setup.axis_min_gap_m <= 0:

@@ -103,7 +103,7 @@ class ControlThread:
     Parameters
     ----------
     controller:
-        A :class:`~servo.controller.QPController` (or anything with ``features`` and ``step``).
+        A :class:`~servo.control.controller.QPController` (or anything with ``features`` and ``step``).
     robot:
         The arm.
     mailbox:

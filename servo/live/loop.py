@@ -252,7 +252,7 @@ def _measures(run: _Run, capture: LatestFrame) -> dict:
 
 
 def step_log_to_simulation_log(control: ControlThread, origin_s: float) -> SimulationLog:
-    """The control thread's records as a :class:`servo.simulation.SimulationLog` (times from
+    """The control thread's records as a :class:`servo.control.simulation.SimulationLog` (times from
     ``origin_s``, the source's start), so that the offline figures, plots and viewer apply."""
     lg, arm = control.log, control.features.arm
     T, Td = np.asarray(lg.tcp), np.asarray(lg.desired_tcp)

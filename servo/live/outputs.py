@@ -17,7 +17,7 @@ from handposture.atomic import make_temp_folder, replace_folder, signals_deferre
 from handposture.model import HandModel
 from handposture.track import TrackWriter
 
-from ..errors import UsageError
+from ..errors import OutputPathError
 from ..experiments.report import json_safe
 from .loop import LiveResult
 
@@ -31,19 +31,19 @@ def check_out_folder(out: str | os.PathLike) -> Path:
 
     Raises
     ------
-    UsageError
+    OutputPathError
         The parent folder is missing, ``out`` is a file, or a non-empty folder that is not a
         previous live output (no ``summary.json``).
     """
     out = Path(out)
     parent = out.parent if str(out.parent) else Path(".")
     if not parent.is_dir():
-        raise UsageError(f"--out {out}: folder {parent} does not exist; create it first")
+        raise OutputPathError(f"--out {out}: folder {parent} does not exist; create it first")
     if out.exists() and not out.is_dir():
-        raise UsageError(f"--out {out}: it exists and is not a folder; choose another name")
+        raise OutputPathError(f"--out {out}: it exists and is not a folder; choose another name")
     if out.is_dir() and any(out.iterdir()) and not (out / SUMMARY_NAME).is_file():
-        raise UsageError(f"--out {out}: the folder is not empty and holds no earlier live run; "
-                         "choose another folder")
+        raise OutputPathError(f"--out {out}: the folder is not empty and holds no earlier live run; "
+                              "choose another folder")
     return out
 
 

@@ -5,9 +5,9 @@
 >>> result = session.run(capture, HandTracker(model, camera))   # until the end, Ctrl-C or a timeout
 >>> session.write(result, session.summary(result, "demo/frames", True), "live-out")
 
-The desired grasp is made exactly as offline (:mod:`servo.desired`'s hand-frame grasp and the setup's
+The desired grasp is made exactly as offline (:mod:`servo.teleop.grasp`'s hand-frame grasp and the setup's
 mapping), causally (:class:`~servo.live.causal_desired.CausalDesiredGrasp`); the controller is the
-offline one (:meth:`servo.controller.QPController.default` at the control rate); the arm is a
+offline one (:meth:`servo.control.controller.QPController.default` at the control rate); the arm is a
 :class:`~servo.live.robot_interface.SimulatedArm` unless another
 :class:`~servo.live.robot_interface.RobotInterface` is given.
 """
