@@ -49,3 +49,21 @@ def digests(kind: str, seed: int, options: str, labels: bool = True) -> tuple[st
 @pytest.mark.parametrize("key", sorted(REFERENCE))
 def test_render_matches_recorded_checksums(key):
     assert digests(*key) == REFERENCE[key]
+
+
+@pytest.mark.parametrize("key", [("wander", 0, "default"), ("fist", 1, "aliased")])
+def test_render_without_labels_gives_the_same_image_and_truth(key):
+    image, _, visibility = digests(*key, labels=False)
+    assert (image, visibility) == (REFERENCE[key][0], REFERENCE[key][2])
+
+
+def test_render_without_labels_returns_no_label_image():
+    model, camera = load_hand_model(), default_camera()
+    sequence = make_sequence("pinch", model, camera, 3, seed=2)
+    renderer = GloveRenderer(model, camera, RenderOptions(), seed=2)
+    fast = renderer.render(sequence.posture(1), frame=1, time_s=sequence.time_s(1), labels=False)
+    full = renderer.render(sequence.posture(1), frame=1, time_s=sequence.time_s(1))
+    assert fast.labels is None
+    assert full.labels.shape == (camera.height_px, camera.width_px)
+    assert fast.truth.visible == full.truth.visible
+    assert max(full.truth.visible.values()) > 0.5  # something is seen, so the equality says something
