@@ -71,7 +71,6 @@ from .visibility import (
     OCCLUSION_THRESHOLD,
     VISIBILITY_KEYS,
     disk_fraction,
-    disk_window,
     label_items_for_visibility,
 )
 
@@ -261,7 +260,7 @@ class GloveRenderer:
         outlines = self._outlines(hand, spheres, palm, light, gain)
         items = self._draw_list(hand, spheres, palm)
         image = self._draw_image(items, outlines, spheres, palm, gain, frame)
-        label_image = self._label_image(items, outlines, spheres, full=labels)
+        label_image = self._label_image(items, outlines, full=labels)
         visible = self._visibility(label_image, items, spheres)
         occluded = tuple(n for n in FINGER_NAMES if visible[n] < OCCLUSION_THRESHOLD)
         uv_mk = spheres.uv_px[spheres.markers()]
@@ -367,17 +366,10 @@ class GloveRenderer:
             add_noise(img, self._noise, noise_window(self.seed, frame))
         return img
 
-    def _label_image(self, items: list[DrawItem], outlines: GloveOutlines, spheres: _Spheres,
-                     full: bool) -> np.ndarray:
+    def _label_image(self, items: list[DrawItem], outlines: GloveOutlines, full: bool) -> np.ndarray:
         """The label image: complete, or (``full=False``) only what decides the visibility."""
         labels = np.zeros((self.camera.height_px, self.camera.width_px), np.uint8)
-        if not full:
-            windows = {}
-            for kind, where in ((DrawKind.TIP, spheres.tips()), (DrawKind.MARKER, spheres.markers())):
-                for n, (uv, r) in enumerate(zip(spheres.uv_px[where], spheres.radius_px[where], strict=True)):
-                    windows[(kind, n)] = disk_window(uv, r)
-            items = label_items_for_visibility(items, outlines, windows)
-        draw_labels(labels, items, outlines)
+        draw_labels(labels, items if full else label_items_for_visibility(items), outlines)
         return labels
 
     def _visibility(self, labels: np.ndarray, items: list[DrawItem], spheres: _Spheres) -> dict[str, float]:
