@@ -30,6 +30,7 @@ import numpy as np
 
 from .atomic import atomic_path
 from .errors import CalibrationError
+from .values import freeze
 
 _DIST_LENGTHS = (4, 5, 8, 12, 14)
 
@@ -40,8 +41,7 @@ def _as_matrix(value, shape: tuple[int, ...], name: str) -> np.ndarray:
         raise CalibrationError(f"expected shape {shape}, got {array.shape}", key=name)
     if not np.all(np.isfinite(array)):
         raise CalibrationError("contains a non-finite value", key=name)
-    array.setflags(write=False)
-    return array
+    return freeze(array)
 
 
 @dataclass(frozen=True)
@@ -84,8 +84,7 @@ class PinholeCamera:
             )
         if not np.all(np.isfinite(dist)):
             raise CalibrationError("contains a non-finite value", key="distortion_coefficients")
-        dist.setflags(write=False)
-        object.__setattr__(self, "distortion", dist)
+        object.__setattr__(self, "distortion", freeze(dist))
         if int(self.width_px) <= 0 or int(self.height_px) <= 0:
             raise CalibrationError(
                 f"image size must be positive, got {self.width_px}x{self.height_px}",

@@ -29,6 +29,7 @@ import numpy as np
 
 from .errors import HandPostureError
 from .model import HandModel
+from .values import check_fields
 
 
 @dataclass(frozen=True)
@@ -59,12 +60,10 @@ class CameraEffects:
     jpeg_quality: int | None = None
 
     def __post_init__(self):
-        values = {"exposure": self.exposure, "gamma": self.gamma, "noise_sigma": self.noise_sigma,
-                  "blur_sigma_px": self.blur_sigma_px}
-        for name, value in values.items():
-            if not np.isfinite(value) or value < 0 or (name in ("exposure", "gamma") and value == 0):
-                raise HandPostureError(f"camera effect {name} must be a finite number "
-                                       f"{'> 0' if name in ('exposure', 'gamma') else '>= 0'}, got {value!r}")
+        check_fields(self, ("exposure", "gamma"), lambda v: np.isfinite(v) and v > 0,
+                     "camera effect {name} must be a finite number > 0, got {value!r}", HandPostureError)
+        check_fields(self, ("noise_sigma", "blur_sigma_px"), lambda v: np.isfinite(v) and v >= 0,
+                     "camera effect {name} must be a finite number >= 0, got {value!r}", HandPostureError)
         cast = np.asarray(self.cast_bgr, float)
         if cast.shape != (3,) or not np.all(np.isfinite(cast)) or np.any(cast <= 0):
             raise HandPostureError(

@@ -16,6 +16,7 @@ from pathlib import Path
 import numpy as np
 
 from .errors import ModelFileError
+from .values import frozen_array
 
 #: Finger names, in posture-vector order (thumb first, little last).
 FINGER_NAMES: tuple[str, ...] = ("thumb", "index", "middle", "ring", "little")
@@ -35,12 +36,6 @@ ANGLE_RANGE_DEG: tuple[float, float] = (-180.0, 180.0)
 
 #: Largest distance of a palm marker from the hand frame's origin, metres.
 MAX_MARKER_DISTANCE_M: float = 0.25
-
-
-def _frozen(array: np.ndarray) -> np.ndarray:
-    array = np.array(array, dtype=float)
-    array.setflags(write=False)
-    return array
 
 
 @dataclass(frozen=True)
@@ -73,7 +68,7 @@ class FingerModel:
     def __post_init__(self):
         for attr, shape in (("lengths_m", (4,)), ("abduction_rad", (2,)), ("flexion_rad", (2, 2)),
                             ("tip_color_rgb", (3,))):
-            value = _frozen(getattr(self, attr))
+            value = frozen_array(getattr(self, attr))
             if value.shape != shape:
                 raise ModelFileError(f"expected shape {shape}, got {value.shape}",
                                      key=f"fingers.{self.name}.{attr}")
@@ -133,9 +128,9 @@ class HandModel:
     fingers: tuple[FingerModel, ...]
 
     def __post_init__(self):
-        object.__setattr__(self, "markers_hand_m", _frozen(self.markers_hand_m))
-        object.__setattr__(self, "marker_color_rgb", _frozen(self.marker_color_rgb))
-        object.__setattr__(self, "glove_color_rgb", _frozen(self.glove_color_rgb))
+        object.__setattr__(self, "markers_hand_m", frozen_array(self.markers_hand_m))
+        object.__setattr__(self, "marker_color_rgb", frozen_array(self.marker_color_rgb))
+        object.__setattr__(self, "glove_color_rgb", frozen_array(self.glove_color_rgb))
         if tuple(f.name for f in self.fingers) != FINGER_NAMES:
             raise ModelFileError(f"fingers must be {FINGER_NAMES} in that order", key="fingers")
 

@@ -10,14 +10,14 @@ from . import so3
 from .errors import KinematicsError
 from .kinematics import full_angles, hand_points_camera
 from .model import FINGER_NAMES, HandModel
+from .values import freeze
 
 
 def _frozen(value, shape, name) -> np.ndarray:
     array = np.array(value, dtype=float)
     if array.shape != shape:
         raise KinematicsError(f"{name} must have shape {shape}, got {array.shape}")
-    array.setflags(write=False)
-    return array
+    return freeze(array)
 
 
 @dataclass(frozen=True)

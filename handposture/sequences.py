@@ -33,6 +33,7 @@ from .errors import HandPostureError
 from .kinematics import finger_points_hand, hand_points_camera, hand_points_hand
 from .model import HandModel
 from .posture import HandPosture, WristPose
+from .values import freeze
 
 #: Kinds accepted by :func:`make_sequence`.
 SEQUENCE_KINDS: tuple[str, ...] = ("fist", "pinch", "wave", "wander")
@@ -78,8 +79,7 @@ class Sequence:
         if not self.fps > 0:
             raise HandPostureError(f"fps must be positive, got {self.fps}")
         for name, value in (("rotations", R), ("translations_m", t), ("angles_rad", q)):
-            value.setflags(write=False)
-            object.__setattr__(self, name, value)
+            object.__setattr__(self, name, freeze(value))
 
     def __len__(self) -> int:
         return self.rotations.shape[0]

@@ -23,6 +23,8 @@ from pathlib import Path
 import numpy as np
 import pinocchio as pin
 
+from handposture.values import frozen_array
+
 from .description import example_robot_data_dir, package_dir
 from .errors import RobotDataError, RobotNotFoundError
 from .feature_points import FeaturePointSet
@@ -49,9 +51,7 @@ class JointLimits:
 
     def __post_init__(self):
         for name in ("lower_rad", "upper_rad", "velocity_rad_s"):
-            a = np.array(getattr(self, name), dtype=float)
-            a.setflags(write=False)
-            object.__setattr__(self, name, a)
+            object.__setattr__(self, name, frozen_array(getattr(self, name)))
         if not (self.lower_rad.shape == self.upper_rad.shape == self.velocity_rad_s.shape):
             raise RobotDataError("joint limit arrays differ in shape")
         if np.any(self.lower_rad > self.upper_rad) or np.any(self.velocity_rad_s <= 0):
@@ -192,6 +192,24 @@ def load_arm(name: str = "panda") -> Arm:
     missing = [j for j in arm_joints if not model.existJointName(j)]
     if missing:
         raise RobotDataError(f"robot '{name}': joints {missing} not in {urdf.name}")
+    tcp = _add_tcp_frame(model, entry, name, urdf)
+    q_ref, arm_q_index = _rest_configuration(model, entry, name, share, arm_joints)
+    gripper = _gripper(model, entry, name, urdf)
+    control = _control_model(model, arm_joints, q_ref, name)
+
+    sel = list(arm_q_index)
+    limits = JointLimits(model.lowerPositionLimit[sel], model.upperPositionLimit[sel],
+                         model.velocityLimit[sel])
+    q_rest = frozen_array(q_ref[sel])
+    points = {str(k): FeaturePointSet(str(k), _require(v, "points_m", f"{name}.points.{k}"))
+              for k, v in entry.get("points", {}).items()}
+    return Arm(name, model, visual, collision, control, pkg, urdf, tcp, control.getFrameId(tcp),
+               arm_joints, arm_q_index, limits, q_rest, gripper, points)
+
+
+def _add_tcp_frame(model: pin.Model, entry: dict, name: str, urdf: Path) -> str:
+    """The TCP frame's name, after adding it to ``model`` when ``robots.toml`` places it on a parent
+    frame: ``transform_tcp_to_parent_joint = placement_parent * (I, tcp_translation_m)``."""
     tcp = str(_require(entry, "tcp_frame", name))
     if "tcp_parent" in entry:
         parent = entry["tcp_parent"]
@@ -204,8 +222,13 @@ def load_arm(name: str = "panda") -> Arm:
                                  pin.FrameType.OP_FRAME))
     if not model.existFrame(tcp):
         raise RobotDataError(f"robot '{name}': TCP frame '{tcp}' not in {urdf.name}")
+    return tcp
 
-    # Rest configuration of the full model.
+
+def _rest_configuration(model: pin.Model, entry: dict, name: str, share: Path,
+                        arm_joints: tuple[str, ...]) -> tuple[np.ndarray, tuple[int, ...]]:
+    """Rest configuration of the full model (neutral, else the SRDF ``default_state``, with the arm
+    joints set to ``default_q`` when given) and the index of each arm joint in it."""
     q_ref = pin.neutral(model)
     if "default_state" in entry:
         srdf = share / _require(entry, "srdf", name)
@@ -220,8 +243,12 @@ def load_arm(name: str = "panda") -> Arm:
         if dq.shape != (len(arm_joints),):
             raise RobotDataError(f"robot '{name}': default_q needs {len(arm_joints)} values")
         q_ref[list(arm_q_index)] = dq
+    return q_ref, arm_q_index
 
-    # Fingers.
+
+def _gripper(model: pin.Model, entry: dict, name: str, urdf: Path) -> Gripper:
+    """The fingers: from the URDF's finger joints (aperture = sum of their positions), or, for a
+    gripper without joints in the URDF, the ``aperture_m`` range of ``robots.toml``."""
     g = entry.get("gripper", {})
     fingers = tuple(g.get("finger_joints", ()))
     bad = [j for j in fingers if not model.existJointName(j)]
@@ -229,14 +256,15 @@ def load_arm(name: str = "panda") -> Arm:
         raise RobotDataError(f"robot '{name}': finger joints {bad} not in {urdf.name}")
     if fingers:
         idx = [int(model.joints[model.getJointId(j)].idx_q) for j in fingers]
-        gripper = Gripper(fingers, tuple(idx), float(np.sum(model.lowerPositionLimit[idx])),
-                          float(np.sum(model.upperPositionLimit[idx])),
-                          float(np.sum(model.velocityLimit[idx])))
-    else:
-        lo, hi = (float(v) for v in _require(g, "aperture_m", f"{name}.gripper"))
-        gripper = Gripper((), (), lo, hi, 1.0)
+        return Gripper(fingers, tuple(idx), float(np.sum(model.lowerPositionLimit[idx])),
+                       float(np.sum(model.upperPositionLimit[idx])),
+                       float(np.sum(model.velocityLimit[idx])))
+    lo, hi = (float(v) for v in _require(g, "aperture_m", f"{name}.gripper"))
+    return Gripper((), (), lo, hi, 1.0)
 
-    # Control model: lock every joint that is not an arm joint.
+
+def _control_model(model: pin.Model, arm_joints: tuple[str, ...], q_ref: np.ndarray, name: str) -> pin.Model:
+    """The model with every joint that is not an arm joint locked at ``q_ref``."""
     lock = [model.getJointId(n) for n in model.names[1:] if n not in arm_joints]
     if lock:
         control = pin.buildReducedModel(model, lock, q_ref)
@@ -245,13 +273,4 @@ def load_arm(name: str = "panda") -> Arm:
     order = tuple(control.names[1:])
     if order != arm_joints:
         raise RobotDataError(f"robot '{name}': arm_joints must be listed in URDF order {order}")
-
-    sel = list(arm_q_index)
-    limits = JointLimits(model.lowerPositionLimit[sel], model.upperPositionLimit[sel],
-                         model.velocityLimit[sel])
-    q_rest = q_ref[sel].copy()
-    q_rest.setflags(write=False)
-    points = {str(k): FeaturePointSet(str(k), _require(v, "points_m", f"{name}.points.{k}"))
-              for k, v in entry.get("points", {}).items()}
-    return Arm(name, model, visual, collision, control, pkg, urdf, tcp, control.getFrameId(tcp),
-               arm_joints, arm_q_index, limits, q_rest, gripper, points)
+    return control

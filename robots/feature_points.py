@@ -11,6 +11,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from handposture.values import freeze
+
 from .errors import RobotDataError
 
 
@@ -48,8 +50,7 @@ class FeaturePointSet:
                     f"feature point set '{self.name}': the {len(pts)} points are collinear; move one "
                     "off the line so the set fixes the gripper's rotation"
                 )
-        pts.setflags(write=False)
-        object.__setattr__(self, "points_tcp_m", pts)
+        object.__setattr__(self, "points_tcp_m", freeze(pts))
 
     @property
     def count(self) -> int:

@@ -16,6 +16,7 @@ from pathlib import Path
 import numpy as np
 
 from handposture.camera import PinholeCamera
+from handposture.values import freeze
 
 from .camera import look_at, robot_camera
 from .errors import RobotDataError, RobotNotFoundError
@@ -35,8 +36,7 @@ class Box:
             a = np.array(getattr(self, name), dtype=float)
             if a.shape != (3,) or not np.all(np.isfinite(a)):
                 raise RobotDataError(f"box {name}: expected 3 finite numbers, got {a.tolist()}")
-            a.setflags(write=False)
-            object.__setattr__(self, name, a)
+            object.__setattr__(self, name, freeze(a))
         if np.any(self.size_m <= 0):
             raise RobotDataError(f"box size_m must be positive, got {self.size_m.tolist()}")
 
