@@ -372,7 +372,6 @@ class FingerSolver:
         """
         if not self.monotonic:
             return None
-        K = self.candidates
         o = origin.tolist()
         D = dirs.tolist()
         q0l, sc, bl = q0.tolist(), score.tolist(), best.tolist()
@@ -382,57 +381,73 @@ class FingerSolver:
         reachable = np.zeros(4, bool)
         margin = np.full(4, np.nan)
         depth = np.full(4, np.nan)
-        w, wr = self.prediction_weight, self.rest_weight
         for i in range(4):
             if not seen_l[i]:
                 continue
-            d = D[i]
-            lo, hi, span = self._lo_lists[i], self._hi_lists[i], self._span_lists[i]
-            k = bl[i]
-            q0b = q0l[i][k]
-            chosen = None
-            if 0 < k < K - 1:
-                f0, fl, fr = sc[i][k], sc[i][k - 1], sc[i][k + 1]
-                denom = fl - 2 * f0 + fr
-                off = 0.5 * (fl - fr) / denom if denom < -1e-12 else 0.0
-                off = min(max(off, -0.5), 0.5)
-                q0r = q0b + off * self._q0_step[i]
-                ev = self._evaluate1(i, o, d, q0r)
-                if ev is None:
-                    return None
-                sr = ev[2] - wr * ((q0r - self._rest_q0_list[i]) / span[0]) ** 2
-                if pl is not None:
-                    p = pl[i]
-                    sr = sr - w * (((q0r - p[0]) / span[0]) ** 2 + ((ev[0] - p[1]) / span[1]) ** 2
-                                   + ((ev[1] - p[2]) / span[2]) ** 2)
-                if sr >= f0:
-                    chosen, q0b = ev, q0r
-            if chosen is None:
-                chosen = self._evaluate1(i, o, d, q0b)
-                if chosen is None:
-                    return None
-            _, q2, m_k, lam = chosen
-            s, c = math.sin(q0b), math.cos(q0b)
-            px, py, pz = o[0] + lam * d[0], o[1] + lam * d[1], o[2] + lam * d[2]
-            a, b = (c * px - s * pz) - self._d0_list[i], py
-            r = math.hypot(a, b)
-            for _ in range(2):  # _newton_q2
-                sx, sy, dsx, dsy = self._chain1(i, q2)
-                norm = math.hypot(sx, sy)
-                deriv = (sx * dsx + sy * dsy) / norm
-                step = (norm - r) / deriv if abs(deriv) > 1e-9 else 0.0
-                q2 = min(max(q2 - step, lo[2]), hi[2])
-            sx, sy, _, _ = self._chain1(i, q2)
-            q1 = (math.atan2(b, a) - math.atan2(sy, sx) + math.pi) % (2 * math.pi) - math.pi
-            qe = (q0b, q1, q2)
-            if not all(math.isfinite(v) for v in qe):
+            fit = self._plain_finger(i, o, D[i], q0l[i], sc[i], bl[i], None if pl is None else pl[i])
+            if fit is None:
                 return None
-            inside = all(lo[j] - 1e-9 <= qe[j] <= hi[j] + 1e-9 for j in range(3))
-            r_min, r_max = self._r_lists[i]
-            reachable[i] = inside and r_min - 1e-12 <= r <= r_max + 1e-12
-            q_out[i] = [min(max(qe[j], lo[j]), hi[j]) for j in range(3)]
-            margin[i], depth[i] = m_k, lam
+            q_out[i], reachable[i], margin[i], depth[i] = fit
         return FingerFit(q_out, seen.copy(), reachable, margin, depth)
+
+    def _plain_finger(self, i, o, d, q0_row, score_row, k, pred_row):
+        """One seen finger of :meth:`_tail_plain`: the best knuckle angle refined by a parabola
+        through the scores of its neighbours (kept when its score is not lower), then ``q1, q2``.
+
+        Returns ``(q clamped to the limits, reachable, margin, depth)`` or None when degenerate.
+        """
+        K = self.candidates
+        span = self._span_lists[i]
+        q0b = q0_row[k]
+        chosen = None
+        if 0 < k < K - 1:
+            f0, fl, fr = score_row[k], score_row[k - 1], score_row[k + 1]
+            denom = fl - 2 * f0 + fr
+            off = 0.5 * (fl - fr) / denom if denom < -1e-12 else 0.0
+            off = min(max(off, -0.5), 0.5)
+            q0r = q0b + off * self._q0_step[i]
+            ev = self._evaluate1(i, o, d, q0r)
+            if ev is None:
+                return None
+            sr = ev[2] - self.rest_weight * ((q0r - self._rest_q0_list[i]) / span[0]) ** 2
+            if pred_row is not None:
+                p = pred_row
+                sr = sr - self.prediction_weight * (((q0r - p[0]) / span[0]) ** 2
+                                                    + ((ev[0] - p[1]) / span[1]) ** 2
+                                                    + ((ev[1] - p[2]) / span[2]) ** 2)
+            if sr >= f0:
+                chosen, q0b = ev, q0r
+        if chosen is None:
+            chosen = self._evaluate1(i, o, d, q0b)
+            if chosen is None:
+                return None
+        _, q2, m_k, lam = chosen
+        return self._plain_flexion(i, o, d, q0b, q2, m_k, lam)
+
+    def _plain_flexion(self, i, o, d, q0b, q2, m_k, lam):
+        """``q2`` by two Newton steps on ``|S(q2)| = r`` (``r`` the knuckle-to-point distance in the
+        finger plane of the point at depth ``lam`` on the line of sight), then ``q1`` from the angle
+        of that point; the result of :meth:`_plain_finger`."""
+        lo, hi = self._lo_lists[i], self._hi_lists[i]
+        s, c = math.sin(q0b), math.cos(q0b)
+        px, py, pz = o[0] + lam * d[0], o[1] + lam * d[1], o[2] + lam * d[2]
+        a, b = (c * px - s * pz) - self._d0_list[i], py
+        r = math.hypot(a, b)
+        for _ in range(2):  # _newton_q2
+            sx, sy, dsx, dsy = self._chain1(i, q2)
+            norm = math.hypot(sx, sy)
+            deriv = (sx * dsx + sy * dsy) / norm
+            step = (norm - r) / deriv if abs(deriv) > 1e-9 else 0.0
+            q2 = min(max(q2 - step, lo[2]), hi[2])
+        sx, sy, _, _ = self._chain1(i, q2)
+        q1 = (math.atan2(b, a) - math.atan2(sy, sx) + math.pi) % (2 * math.pi) - math.pi
+        qe = (q0b, q1, q2)
+        if not all(math.isfinite(v) for v in qe):
+            return None
+        inside = all(lo[j] - 1e-9 <= qe[j] <= hi[j] + 1e-9 for j in range(3))
+        r_min, r_max = self._r_lists[i]
+        reachable = inside and r_min - 1e-12 <= r <= r_max + 1e-12
+        return [min(max(qe[j], lo[j]), hi[j]) for j in range(3)], reachable, m_k, lam
 
     def tables_span(self) -> tuple[np.ndarray, np.ndarray]:
         """Per finger, the smallest and largest knuckle-to-tip distance ``|S|`` over the range."""

@@ -330,44 +330,8 @@ class OcclusionModel:
             out = np.zeros(len(Mx), bool)
         others = [k for k in range(5) if k != finger]
         Pt = points_camera_m[others].transpose(2, 0, 1)  # (3, 4, 4): xyz, finger, point
-        # Other tips' cones: (K, 4).
-        Tx, Ty, Tz = Pt[0, :, 3], Pt[1, :, 3], Pt[2, :, 3]
-        dn = np.sqrt(Tx * Tx + Ty * Ty + Tz * Tz)
-        dc = norm_M[:, None]
-        cos = (Mx[:, None] * Tx + My[:, None] * Ty + Mz[:, None] * Tz) / (dc * dn + 1e-300)
-        gamma = np.arccos(_clip(cos, -1.0, 1.0))
-        half = np.arcsin(_clip(r / np.maximum(dn, 1e-12), 0.0, 1.0))
-        own = np.arcsin(_clip(r / np.maximum(dc, 1e-12), 0.0, 1.0))
-        out |= np.any((dc > dn) & (gamma + own <= half), axis=1)
-        # Phalanges: the other fingers' 12 (axes once) and the own finger's first two, (K, 14).
-        K = len(Mx)
-        a = np.concatenate([np.broadcast_to(Pt[:, None, :, :3].reshape(3, 1, 12), (3, K, 12)), J[:, :, :2]],
-                           axis=2)
-        b = np.concatenate([np.broadcast_to(Pt[:, None, :, 1:].reshape(3, 1, 12), (3, K, 12)), J[:, :, 1:3]],
-                           axis=2)
-        ax, ay, az = a
-        bx, by, bz = b
-        abx, aby, abz = bx - ax, by - ay, bz - az
-        length = np.maximum(np.sqrt(abx * abx + aby * aby + abz * abz), 1e-12)
-        ux, uy, uz = abx / length, aby / length, abz / length
-        a_par = ax * ux + ay * uy + az * uz
-        b_par = bx * ux + by * uy + bz * uz
-        Px, Py, Pz = ax - a_par * ux, ay - a_par * uy, az - a_par * uz
-        D = np.sqrt(Px * Px + Py * Py + Pz * Pz)
-        cx, cy, cz = Mx[:, None], My[:, None], Mz[:, None]
-        c_par = cx * ux + cy * uy + cz * uz
-        Cx, Cy, Cz = cx - c_par * ux, cy - c_par * uy, cz - c_par * uz
-        rho = np.sqrt(Cx * Cx + Cy * Cy + Cz * Cz)
-        cos = (Cx * Px + Cy * Py + Cz * Pz) / (rho * D + 1e-300)
-        gamma = np.arccos(_clip(cos, -1.0, 1.0))
-        D_safe = np.maximum(D, 1e-12)
-        beta = np.arcsin(_clip(rc / D_safe, 0.0, 1.0))
-        own = np.arcsin(_clip(r / np.maximum(rho, 1e-12), 0.0, 1.0))
-        scale = rho / D_safe
-        lo = np.minimum(a_par, b_par) * scale
-        hi = np.maximum(a_par, b_par) * scale
-        behind = (D > rc) & (gamma + own <= beta) & (rho - r > D)
-        out |= np.any(behind & (c_par - r >= lo) & (c_par + r <= hi), axis=1)
+        out |= _in_other_tip_cones(Mx, My, Mz, norm_M, Pt, r)
+        out |= _behind_phalanges(J, Pt, r, rc)
         out |= _behind_plate_xyz(Mx, My, Mz, r, plate_m)
         return out
 
@@ -423,3 +387,50 @@ class OcclusionModel:
             return OcclusionResult(q, False, 0.0)
         k = int(np.argmax(hid))
         return OcclusionResult(cand[k], True, float(s[k]))
+
+
+def _in_other_tip_cones(Mx, My, Mz, norm_M, Pt, r: float) -> np.ndarray:
+    """(K,) :func:`sphere_in_cone` of the candidate tips ``M`` (K,) against the other four tips of
+    ``Pt`` (3, 4, 4): farther than the tip and within its cone less the own angular radius."""
+    Tx, Ty, Tz = Pt[0, :, 3], Pt[1, :, 3], Pt[2, :, 3]
+    dn = np.sqrt(Tx * Tx + Ty * Ty + Tz * Tz)
+    dc = norm_M[:, None]
+    cos = (Mx[:, None] * Tx + My[:, None] * Ty + Mz[:, None] * Tz) / (dc * dn + 1e-300)
+    gamma = np.arccos(_clip(cos, -1.0, 1.0))
+    half = np.arcsin(_clip(r / np.maximum(dn, 1e-12), 0.0, 1.0))
+    own = np.arcsin(_clip(r / np.maximum(dc, 1e-12), 0.0, 1.0))
+    return np.any((dc > dn) & (gamma + own <= half), axis=1)
+
+
+def _behind_phalanges(J, Pt, r: float, rc: float) -> np.ndarray:
+    """(K,) :func:`sphere_in_dihedron` of the candidate tips (last point of ``J`` (3, K, 4)) against
+    the other fingers' 12 phalanges (axes of ``Pt`` (3, 4, 4), once) and the own first two, (K, 14)."""
+    Mx, My, Mz = J[0, :, 3], J[1, :, 3], J[2, :, 3]
+    K = len(Mx)
+    a = np.concatenate([np.broadcast_to(Pt[:, None, :, :3].reshape(3, 1, 12), (3, K, 12)), J[:, :, :2]],
+                       axis=2)
+    b = np.concatenate([np.broadcast_to(Pt[:, None, :, 1:].reshape(3, 1, 12), (3, K, 12)), J[:, :, 1:3]],
+                       axis=2)
+    ax, ay, az = a
+    bx, by, bz = b
+    abx, aby, abz = bx - ax, by - ay, bz - az
+    length = np.maximum(np.sqrt(abx * abx + aby * aby + abz * abz), 1e-12)
+    ux, uy, uz = abx / length, aby / length, abz / length
+    a_par = ax * ux + ay * uy + az * uz
+    b_par = bx * ux + by * uy + bz * uz
+    Px, Py, Pz = ax - a_par * ux, ay - a_par * uy, az - a_par * uz
+    D = np.sqrt(Px * Px + Py * Py + Pz * Pz)
+    cx, cy, cz = Mx[:, None], My[:, None], Mz[:, None]
+    c_par = cx * ux + cy * uy + cz * uz
+    Cx, Cy, Cz = cx - c_par * ux, cy - c_par * uy, cz - c_par * uz
+    rho = np.sqrt(Cx * Cx + Cy * Cy + Cz * Cz)
+    cos = (Cx * Px + Cy * Py + Cz * Pz) / (rho * D + 1e-300)
+    gamma = np.arccos(_clip(cos, -1.0, 1.0))
+    D_safe = np.maximum(D, 1e-12)
+    beta = np.arcsin(_clip(rc / D_safe, 0.0, 1.0))
+    own = np.arcsin(_clip(r / np.maximum(rho, 1e-12), 0.0, 1.0))
+    scale = rho / D_safe
+    lo = np.minimum(a_par, b_par) * scale
+    hi = np.maximum(a_par, b_par) * scale
+    behind = (D > rc) & (gamma + own <= beta) & (rho - r > D)
+    return np.any(behind & (c_par - r >= lo) & (c_par + r <= hi), axis=1)

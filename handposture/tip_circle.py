@@ -107,6 +107,40 @@ def subpixel_edges(points: np.ndarray, normals: np.ndarray, saturation: np.ndarr
     return out
 
 
+def _blob_outline(mask: np.ndarray, centroid: np.ndarray) -> tuple[np.ndarray, np.ndarray] | None:
+    """The connected component of ``mask`` under the centroid (uint8 0/1) and its longest outer
+    contour (N, 2) in patch pixels; None when the centroid is off the patch or off the mask."""
+    h, w = mask.shape
+    n, labels = cv2.connectedComponents(mask, connectivity=8)
+    cu, cv = int(round(float(centroid[0]))), int(round(float(centroid[1])))
+    if n <= 1 or not (0 <= cu < w and 0 <= cv < h):
+        return None
+    lab = labels[cv, cu]
+    if lab == 0:
+        return None
+    comp = (labels == lab).astype(np.uint8)
+    contours, _ = cv2.findContours(comp, cv2.RETR_EXTERNAL, cv2.CHAIN_APPROX_NONE)
+    if not contours:
+        return None
+    return comp, max(contours, key=len).reshape(-1, 2).astype(float)
+
+
+def _free_outline(pts: np.ndarray, unit: np.ndarray, comp: np.ndarray, value: np.ndarray,
+                  dark_value: float) -> np.ndarray:
+    """(N,) bool: outline points whose outward probes at :data:`PROBE_STEPS_PX` (along ``unit``, away
+    from the centroid) all land inside the patch, off the blob and brighter than ``dark_value``."""
+    h, w = comp.shape
+    free = np.ones(len(pts), bool)
+    for step in PROBE_STEPS_PX:
+        probe = np.round(pts + step * unit).astype(int)
+        inside = (probe[:, 0] >= 0) & (probe[:, 0] < w) & (probe[:, 1] >= 0) & (probe[:, 1] < h)
+        ok = inside.copy()
+        pu, pv = probe[inside, 0], probe[inside, 1]
+        ok[inside] = (value[pv, pu] > dark_value) & (comp[pv, pu] == 0)
+        free &= ok
+    return free
+
+
 def unoccluded_circle(mask: np.ndarray, value: np.ndarray, dark_value: float,
                       centroid: np.ndarray, blob_radius: float,
                       saturation: np.ndarray | None = None) -> tuple[np.ndarray, float] | None:
@@ -130,31 +164,14 @@ def unoccluded_circle(mask: np.ndarray, value: np.ndarray, dark_value: float,
     -------
     ``(centre (2,), radius)`` in patch coordinates, or None when the arc is too short.
     """
-    h, w = mask.shape
-    n, labels = cv2.connectedComponents(mask, connectivity=8)
-    cu, cv = int(round(float(centroid[0]))), int(round(float(centroid[1])))
-    if n <= 1 or not (0 <= cu < w and 0 <= cv < h):
+    outline = _blob_outline(mask, centroid)
+    if outline is None:
         return None
-    lab = labels[cv, cu]
-    if lab == 0:
-        return None
-    comp = (labels == lab).astype(np.uint8)
-    contours, _ = cv2.findContours(comp, cv2.RETR_EXTERNAL, cv2.CHAIN_APPROX_NONE)
-    if not contours:
-        return None
-    pts = max(contours, key=len).reshape(-1, 2).astype(float)
+    comp, pts = outline
     out = pts - centroid
     norm = np.linalg.norm(out, axis=1, keepdims=True)
     unit = out / np.maximum(norm, 1e-9)
-    free = np.ones(len(pts), bool)
-    for step in PROBE_STEPS_PX:
-        probe = np.round(pts + step * unit).astype(int)
-        inside = (probe[:, 0] >= 0) & (probe[:, 0] < w) & (probe[:, 1] >= 0) & (probe[:, 1] < h)
-        ok = inside.copy()
-        pu, pv = probe[inside, 0], probe[inside, 1]
-        ok[inside] = (value[pv, pu] > dark_value) & (comp[pv, pu] == 0)
-        free &= ok
-    free = _away_from_occlusion(free, OCCLUSION_MARGIN_PTS)
+    free = _away_from_occlusion(_free_outline(pts, unit, comp, value, dark_value), OCCLUSION_MARGIN_PTS)
     keep = pts[free]
     if len(keep) < MIN_POINTS:
         return None
