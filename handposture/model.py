@@ -240,43 +240,9 @@ def hand_model_from_dict(data: dict, path: str | None = None) -> HandModel:
     palm = _get(data, "palm", "palm", path)
     glove = _get(data, "glove", "glove", path)
     fingers_table = _get(data, "fingers", "fingers", path)
-    markers = _array(_get(palm, "markers", "palm.markers", path), (3, 3), "palm.markers", path)
-    _in_range(np.linalg.norm(markers, axis=1), (0.0, MAX_MARKER_DISTANCE_M), "m",
-              "each marker's distance from the hand frame's origin", "palm.markers", path)
-    sides = [np.linalg.norm(markers[i] - markers[j]) for i, j in ((0, 1), (1, 2), (2, 0))]
-    if min(sides) <= 0 or min(abs(a - b) for a, b in ((sides[0], sides[1]), (sides[1], sides[2]),
-                                                     (sides[2], sides[0]))) < 1e-3:
-        raise ModelFileError(
-            "the three markers must form a scalene triangle (side lengths differing by >= 1 mm) "
-            f"so they can be told apart; side lengths are {np.round(sides, 4).tolist()} m",
-            key="palm.markers", path=path)
-    fingers = []
-    for name in FINGER_NAMES:
-        prefix = f"fingers.{name}"
-        table = _get(fingers_table, name, prefix, path)
-        lengths = _array(_get(table, "lengths", f"{prefix}.lengths", path), (4,),
-                         f"{prefix}.lengths", path)
-        if np.any(lengths <= 0):
-            raise ModelFileError(f"all lengths must be positive, got {lengths.tolist()}",
-                                 key=f"{prefix}.lengths", path=path)
-        _in_range(lengths, LENGTH_RANGE_M, "m", "each length", f"{prefix}.lengths", path)
-        abduction = _interval(_get(table, "abduction", f"{prefix}.abduction", path),
-                              f"{prefix}.abduction", path)
-        _in_range(abduction, ANGLE_RANGE_DEG, "degrees", "the limits", f"{prefix}.abduction", path)
-        flexion_raw = _get(table, "flexion", f"{prefix}.flexion", path)
-        flexion = _array(flexion_raw, (2, 2), f"{prefix}.flexion", path)
-        for k in range(2):
-            _interval(flexion[k], f"{prefix}.flexion[{k}]", path)
-        _in_range(flexion, ANGLE_RANGE_DEG, "degrees", "the limits", f"{prefix}.flexion", path)
-        rest = _number(_get(table, "rest_abduction", f"{prefix}.rest_abduction", path),
-                       f"{prefix}.rest_abduction", path)
-        if not abduction[0] <= rest <= abduction[1]:
-            raise ModelFileError(f"{rest} lies outside the abduction range {abduction.tolist()}",
-                                 key=f"{prefix}.rest_abduction", path=path)
-        color = _color(_get(table, "tip_color", f"{prefix}.tip_color", path),
-                       f"{prefix}.tip_color", path)
-        fingers.append(FingerModel(name, lengths, math.radians(rest), np.radians(abduction),
-                                   np.radians(flexion), color))
+    markers = _markers(_get(palm, "markers", "palm.markers", path), path)
+    fingers = [_finger(name, _get(fingers_table, name, f"fingers.{name}", path), path)
+               for name in FINGER_NAMES]
     return HandModel(
         name=str(data.get("name", "unnamed hand")),
         markers_hand_m=markers,
@@ -290,6 +256,49 @@ def hand_model_from_dict(data: dict, path: str | None = None) -> HandModel:
         tip_radius_m=_radius(_get(glove, "tip_radius", "glove.tip_radius", path), "glove.tip_radius", path),
         fingers=tuple(fingers),
     )
+
+def _markers(value, path: str | None) -> np.ndarray:
+    """The palm markers (3, 3), metres: within reach of the origin, on a scalene triangle."""
+    markers = _array(value, (3, 3), "palm.markers", path)
+    _in_range(np.linalg.norm(markers, axis=1), (0.0, MAX_MARKER_DISTANCE_M), "m",
+              "each marker's distance from the hand frame's origin", "palm.markers", path)
+    sides = [np.linalg.norm(markers[i] - markers[j]) for i, j in ((0, 1), (1, 2), (2, 0))]
+    if min(sides) <= 0 or min(abs(a - b) for a, b in ((sides[0], sides[1]), (sides[1], sides[2]),
+                                                     (sides[2], sides[0]))) < 1e-3:
+        raise ModelFileError(
+            "the three markers must form a scalene triangle (side lengths differing by >= 1 mm) "
+            f"so they can be told apart; side lengths are {np.round(sides, 4).tolist()} m",
+            key="palm.markers", path=path)
+    return markers
+
+
+def _finger(name: str, table: dict, path: str | None) -> FingerModel:
+    """One ``[fingers.<name>]`` table: lengths (m), limits and rest abduction (degrees), tip colour."""
+    prefix = f"fingers.{name}"
+    lengths = _array(_get(table, "lengths", f"{prefix}.lengths", path), (4,),
+                     f"{prefix}.lengths", path)
+    if np.any(lengths <= 0):
+        raise ModelFileError(f"all lengths must be positive, got {lengths.tolist()}",
+                             key=f"{prefix}.lengths", path=path)
+    _in_range(lengths, LENGTH_RANGE_M, "m", "each length", f"{prefix}.lengths", path)
+    abduction = _interval(_get(table, "abduction", f"{prefix}.abduction", path),
+                          f"{prefix}.abduction", path)
+    _in_range(abduction, ANGLE_RANGE_DEG, "degrees", "the limits", f"{prefix}.abduction", path)
+    flexion_raw = _get(table, "flexion", f"{prefix}.flexion", path)
+    flexion = _array(flexion_raw, (2, 2), f"{prefix}.flexion", path)
+    for k in range(2):
+        _interval(flexion[k], f"{prefix}.flexion[{k}]", path)
+    _in_range(flexion, ANGLE_RANGE_DEG, "degrees", "the limits", f"{prefix}.flexion", path)
+    rest = _number(_get(table, "rest_abduction", f"{prefix}.rest_abduction", path),
+                   f"{prefix}.rest_abduction", path)
+    if not abduction[0] <= rest <= abduction[1]:
+        raise ModelFileError(f"{rest} lies outside the abduction range {abduction.tolist()}",
+                             key=f"{prefix}.rest_abduction", path=path)
+    color = _color(_get(table, "tip_color", f"{prefix}.tip_color", path),
+                   f"{prefix}.tip_color", path)
+    return FingerModel(name, lengths, math.radians(rest), np.radians(abduction),
+                       np.radians(flexion), color)
+
 
 
 def load_hand_model(path: str | os.PathLike | None = None) -> HandModel:

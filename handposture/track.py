@@ -130,32 +130,8 @@ class TrackFrame:
 
         if not isinstance(obj, dict):
             raise bad("expected a JSON object")
-        frame = obj.get("frame")
-        if isinstance(frame, bool) or not isinstance(frame, int):
-            raise bad(f"missing or bad 'frame' field: expected an integer, got {frame!r}")
-        time_s = obj.get("time", math.nan)
-        if time_s is None:
-            time_s = math.nan
-        if isinstance(time_s, bool) or not isinstance(time_s, int | float) or math.isinf(time_s):
-            raise bad(f"bad 'time' field: expected a finite number of seconds, got {time_s!r}")
-        time_s = float(time_s)
-        ok = obj.get("ok")
-        if not isinstance(ok, bool):
-            raise bad(f"missing or bad 'ok' field: expected true or false, got {ok!r}")
-        posture = None
-        try:
-            if "wrist" in obj and obj["wrist"] is not None:
-                wrist = WristPose(_finite(obj["wrist"]["R"], "wrist.R", bad),
-                                  _finite(obj["wrist"]["t"], "wrist.t", bad))
-                ang = obj.get("angles_deg")
-                if ang is None:
-                    raise bad("'wrist' given without 'angles_deg'")
-                q = np.radians([_finite(ang[n], f"angles_deg.{n}", bad)[:3] for n in FINGER_NAMES])
-                posture = HandPosture(wrist, q)
-        except TrackFileError:
-            raise
-        except Exception as exc:  # noqa: BLE001 - any shape or key problem becomes a clear message
-            raise bad(f"bad 'wrist' or 'angles_deg' ({type(exc).__name__}: {exc})") from None
+        frame, time_s, ok = _frame_time_ok(obj, bad)
+        posture = _posture_from(obj, bad)
         if ok and posture is None:
             raise bad("an ok frame has no 'wrist'/'angles_deg'")
         try:
@@ -184,6 +160,41 @@ class TrackFrame:
         except Exception as exc:  # noqa: BLE001
             raise bad(f"bad 'points', 'palm_markers', 'cues' or 'tip_sigma_m' ({type(exc).__name__}: {exc})"
                       ) from None
+
+
+def _frame_time_ok(obj: dict, bad) -> tuple[int, float, bool]:
+    """The ``frame`` (integer), ``time`` (finite seconds, NaN when absent) and ``ok`` fields."""
+    frame = obj.get("frame")
+    if isinstance(frame, bool) or not isinstance(frame, int):
+        raise bad(f"missing or bad 'frame' field: expected an integer, got {frame!r}")
+    time_s = obj.get("time", math.nan)
+    if time_s is None:
+        time_s = math.nan
+    if isinstance(time_s, bool) or not isinstance(time_s, int | float) or math.isinf(time_s):
+        raise bad(f"bad 'time' field: expected a finite number of seconds, got {time_s!r}")
+    ok = obj.get("ok")
+    if not isinstance(ok, bool):
+        raise bad(f"missing or bad 'ok' field: expected true or false, got {ok!r}")
+    return frame, float(time_s), ok
+
+
+def _posture_from(obj: dict, bad) -> HandPosture | None:
+    """The posture of the ``wrist`` and ``angles_deg`` fields (degrees, q0..q2 of each finger), or
+    None without a ``wrist``."""
+    try:
+        if "wrist" in obj and obj["wrist"] is not None:
+            wrist = WristPose(_finite(obj["wrist"]["R"], "wrist.R", bad),
+                              _finite(obj["wrist"]["t"], "wrist.t", bad))
+            ang = obj.get("angles_deg")
+            if ang is None:
+                raise bad("'wrist' given without 'angles_deg'")
+            q = np.radians([_finite(ang[n], f"angles_deg.{n}", bad)[:3] for n in FINGER_NAMES])
+            return HandPosture(wrist, q)
+    except TrackFileError:
+        raise
+    except Exception as exc:  # noqa: BLE001 - any shape or key problem becomes a clear message
+        raise bad(f"bad 'wrist' or 'angles_deg' ({type(exc).__name__}: {exc})") from None
+    return None
 
 
 def _finite(value, name: str, bad) -> np.ndarray:

@@ -119,15 +119,8 @@ def write_sequence_folder(out_dir: str | os.PathLike, frames: Iterable[tuple[np.
                     raise HandPostureError(f"frame {count} is {image.shape[1]}x{image.shape[0]} but the "
                                            f"camera is {size[0]}x{size[1]}")
                 if writer is None:
-                    writer = cv2.VideoWriter(str(tmp / VIDEO_NAME), cv2.VideoWriter_fourcc(*"mp4v"),
-                                             float(fps), size)
-                    if not writer.isOpened():
-                        raise HandPostureError("OpenCV cannot open an MP4 (mp4v) video writer; check that "
-                                               "opencv-python-headless is installed with its video backend")
-                name = f"frame_{count:06d}.png"
-                if not cv2.imwrite(str(tmp / FRAMES_DIR / name), image, [cv2.IMWRITE_PNG_COMPRESSION, 1]):
-                    raise HandPostureError(f"cannot write {out / FRAMES_DIR / name}; check the free disk "
-                                           "space and the folder's permissions")
+                    writer = _open_video_writer(tmp / VIDEO_NAME, fps, size)
+                _write_png(tmp, out, f"frame_{count:06d}.png", image)
                 writer.write(image)
                 track.write(truth)
                 count += 1
@@ -148,6 +141,22 @@ def write_sequence_folder(out_dir: str | os.PathLike, frames: Iterable[tuple[np.
         raise
     return WrittenSequence(out, count, out / FRAMES_DIR, out / VIDEO_NAME, out / CALIBRATION_NAME,
                            out / HAND_NAME, out / TRUTH_NAME)
+
+
+def _open_video_writer(path: Path, fps: float, size: tuple[int, int]) -> cv2.VideoWriter:
+    """An MP4 (mp4v) writer of frames of ``size`` (width, height) at ``fps``."""
+    writer = cv2.VideoWriter(str(path), cv2.VideoWriter_fourcc(*"mp4v"), float(fps), size)
+    if not writer.isOpened():
+        raise HandPostureError("OpenCV cannot open an MP4 (mp4v) video writer; check that "
+                               "opencv-python-headless is installed with its video backend")
+    return writer
+
+
+def _write_png(tmp: Path, out: Path, name: str, image: np.ndarray) -> None:
+    """Write ``image`` as ``tmp/frames/name`` (the error names its final place under ``out``)."""
+    if not cv2.imwrite(str(tmp / FRAMES_DIR / name), image, [cv2.IMWRITE_PNG_COMPRESSION, 1]):
+        raise HandPostureError(f"cannot write {out / FRAMES_DIR / name}; check the free disk "
+                               "space and the folder's permissions")
 
 
 def _name_final_paths(exc: OSError, tmp: Path, out: Path) -> None:
