@@ -9,7 +9,7 @@ with normal
     n(q_0, q_1) = R_Y(q_0) (-\\sin q_1, \\cos q_1, 0).
 
 With the predicted ``(q0, q1)``, the line of sight ``o + lambda d`` (hand frame) meets it at
-``lambda = n . (O - o) / n . d``; the closed-form IK of :func:`handposture.ik.thumb_ik` then gives
+``lambda = n . (O - o) / n . d``; the closed-form IK of :func:`handposture.thumb_ik.thumb_ik` then gives
 all three angles of that point (nearest the prediction among its solutions). When the point is out
 of reach, the line of sight is sampled around it and the reachable point whose angles are nearest
 the prediction is kept; if none is reachable, the one nearest the reachable set (smallest IK
@@ -18,7 +18,7 @@ distance). A reachable result lies on the line of sight, so it reprojects onto t
 Per frame the thumb is one point: its closed-form IK (the quartic in ``u = cos q2`` of
 :mod:`handposture.ik`, then ``q1``, ``q0``, then two Newton steps on the tip with the analytic
 Jacobian) runs on plain floats (:func:`thumb_ik_point`); the vectorised
-:func:`handposture.ik.thumb_ik` serves the search along the line of sight when that point is out
+:func:`handposture.thumb_ik.thumb_ik` serves the search along the line of sight when that point is out
 of reach.
 """
 
@@ -29,8 +29,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .ik import REACH_TOL_M, thumb_ik
+from .ik import REACH_TOL_M
 from .model import FingerModel, HandModel
+from .thumb_ik import thumb_ik
 
 #: Samples of the line of sight for the thumb tip's depth spread (ThumbSolver.depth_spread).
 SPREAD_SAMPLES = 13
@@ -69,7 +70,7 @@ def _solve3(j0, j1, j2, r):
 def thumb_ik_point(finger: FingerModel, tip_hand_m, q_hint_rad) -> np.ndarray | None:
     """Closed-form thumb IK of one tip (3,), within the limits and nearest the hint; None if none.
 
-    Same solutions as :func:`handposture.ik.thumb_ik` for a reachable tip (the quartic's real
+    Same solutions as :func:`handposture.thumb_ik.thumb_ik` for a reachable tip (the quartic's real
     roots, each polished on the tip position); None sends the caller to that function for the
     nearest reachable posture.
     """
@@ -167,7 +168,7 @@ class ThumbSolver:
                              samples: int | None = None):
         """The line of sight sampled (``samples``, default :attr:`samples`) over ``±search_m`` around
         ``lam`` (or, when it runs along the plane, around the wrist's depth) and
-        :func:`handposture.ik.thumb_ik` of every sample."""
+        :func:`handposture.thumb_ik.thumb_ik` of every sample."""
         centre = float(d @ (-o)) if lam is None else lam
         n = self.samples if samples is None else samples
         lams = centre + np.linspace(-self.search_m, self.search_m, n)
