@@ -26,7 +26,8 @@ alone) that carry its label in the final label image. A caller that needs no lab
 ``labels=False`` to :meth:`GloveRenderer.render`: the visibility is then computed from the few label
 outlines that can decide it (:mod:`handposture.visibility`), with the same values.
 
-The steps live in their own modules: the background and noise in :mod:`handposture.backdrop`, light
+The steps live in their own modules: the options in :mod:`handposture.render_options`, the
+background and noise in :mod:`handposture.backdrop`, light
 and shading in :mod:`handposture.shading`, the 3-D pieces in :mod:`handposture.glove_geometry`, the
 outlines, draw list and drawing in :mod:`handposture.raster` and the visibility in
 :mod:`handposture.visibility`. This module puts them together.
@@ -43,7 +44,6 @@ import numpy as np
 
 from .backdrop import add_noise, make_background, make_noise, noise_window
 from .camera import PinholeCamera
-from .errors import HandPostureError
 from .glove_geometry import CapsulePieces, PalmSlab, sphere_radii_px
 from .kinematics import hand_points_hand
 from .model import FINGER_NAMES, HandModel
@@ -64,9 +64,9 @@ from .raster import (
     sphere_circles,
     stadium_polygons,
 )
+from .render_options import RenderOptions
 from .shading import Lighting, capsule_shading, face_shading, sphere_shading
 from .track import TrackFrame
-from .values import check_fields, is_count, is_number_at_least_zero, is_positive_number
 from .visibility import (
     OCCLUSION_THRESHOLD,
     VISIBILITY_KEYS,
@@ -77,57 +77,6 @@ from .visibility import (
 __all__ = ["LABEL_BACKGROUND", "LABEL_GLOVE", "LABEL_MARKER0", "LABEL_TIP0", "OCCLUSION_THRESHOLD",
            "VISIBILITY_KEYS", "GloveRenderer", "RenderOptions", "RenderedFrame", "default_camera",
            "render_kind", "render_posture", "render_sequence"]
-
-
-@dataclass(frozen=True)
-class RenderOptions:
-    """What the synthetic camera adds around the hand.
-
-    Attributes
-    ----------
-    noise_sigma:
-        Standard deviation of the additive Gaussian pixel noise, grey levels (0: none).
-    blur_sigma_px:
-        Gaussian blur of the whole frame (optics), pixels (0: none).
-    clutter_shapes:
-        Random background shapes with colours kept away from the cue colours.
-    distractors:
-        Background shapes deliberately close to a cue: near-hue blobs, white blobs, dark glove-like
-        shapes.
-    light_gain_range:
-        Relative amplitude of the slow global brightness change (0.15: from 85 % to 115 %).
-    light_period_s:
-        Period of the brightness and light-direction changes, seconds.
-    piece_length_m:
-        Length of the capsule pieces the phalanges are cut into for the depth ordering.
-    antialias:
-        Draw the colour image with anti-aliased edges.
-    """
-
-    noise_sigma: float = 3.0
-    blur_sigma_px: float = 0.7
-    clutter_shapes: int = 14
-    distractors: int = 3
-    light_gain_range: float = 0.15
-    light_period_s: float = 5.0
-    piece_length_m: float = 0.015
-    antialias: bool = True
-
-    def __post_init__(self):
-        check_fields(self, ("noise_sigma", "blur_sigma_px", "light_gain_range"), is_number_at_least_zero,
-                     "render option {name} must be a number >= 0, got {value!r}", HandPostureError)
-        check_fields(self, ("clutter_shapes", "distractors"), is_count,
-                     "render option {name} must be an integer >= 0, got {value!r}", HandPostureError)
-        check_fields(self, ("light_period_s", "piece_length_m"), is_positive_number,
-                     "render option {name} must be a positive number, got {value!r}", HandPostureError)
-        if self.light_gain_range >= 1.0:
-            raise HandPostureError("render option light_gain_range must be below 1")
-
-    @staticmethod
-    def clean() -> RenderOptions:
-        """No noise, blur, clutter or lighting change: for tests of colours and positions."""
-        return RenderOptions(noise_sigma=0.0, blur_sigma_px=0.0, clutter_shapes=0, distractors=0,
-                             light_gain_range=0.0)
 
 
 @dataclass(frozen=True)
