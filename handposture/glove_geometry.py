@@ -153,10 +153,18 @@ class PalmSlab:
         return np.where(hit, enter > 1.0, outside_visible)
 
 
-def sphere_radii_px(camera: PinholeCamera, centres_camera_m: np.ndarray, radius_m: np.ndarray,
-                    uv_px: np.ndarray) -> np.ndarray:
-    """Projected radius of spheres: distance between the projections ``uv_px`` of the centres and of
-    points ``radius_m`` away perpendicular to the line of sight (so distortion is accounted for)."""
+def project_spheres(camera: PinholeCamera, centres_camera_m: np.ndarray,
+                    radius_m: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Projected centres ``uv_px`` (N, 2) and radii (N,) of spheres (camera frame, metres).
+
+    The projected radius is the distance between the projections of the centre ``c`` and of the rim
+    point ``c + r s``, ``s = (c x Y)/|c x Y|`` perpendicular to the line of sight (so distortion is
+    accounted for). Centres and rims are projected in one call; points behind the camera give NaN.
+    """
     side = normalize(np.cross(centres_camera_m, np.array([0.0, 1.0, 0.0])))
-    rim = camera.project(centres_camera_m + radius_m[..., None] * side)
-    return np.linalg.norm(rim - uv_px, axis=-1)
+    rims = centres_camera_m + radius_m[..., None] * side
+    with np.errstate(invalid="ignore"):
+        uv_both = camera.project(np.concatenate([centres_camera_m, rims]))
+    n = len(centres_camera_m)
+    uv = uv_both[:n]
+    return uv, np.linalg.norm(uv_both[n:] - uv, axis=-1)

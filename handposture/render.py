@@ -44,7 +44,7 @@ import numpy as np
 
 from .backdrop import add_noise, make_background, make_noise, noise_window
 from .camera import PinholeCamera
-from .glove_geometry import CapsulePieces, PalmSlab, sphere_radii_px
+from .glove_geometry import CapsulePieces, PalmSlab, project_spheres
 from .kinematics import hand_points_hand
 from .model import FINGER_NAMES, HandModel
 from .posture import HandPosture
@@ -230,9 +230,7 @@ class GloveRenderer:
         """Capsule piece ends, tips and markers, projected with their radii in one camera call."""
         a_m, b_m = self._pieces.ends(hand.fingers_m, self.model)
         centres = np.concatenate([a_m, b_m, hand.fingers_m[:, 3], hand.markers_m])  # (2P + 8, 3)
-        with np.errstate(invalid="ignore"):
-            uv = self.camera.project(centres)
-            radius_px = sphere_radii_px(self.camera, centres, self._sphere_radius_m, uv)
+        uv, radius_px = project_spheres(self.camera, centres, self._sphere_radius_m)
         return _Spheres(a_m, b_m, uv, radius_px, centres[:, 2] > 1e-3)
 
     def _palm(self, hand: _HandInCamera, light: np.ndarray, gain: float) -> _Palm:
@@ -361,7 +359,8 @@ def render_sequence(sequence, model: HandModel, camera: PinholeCamera,
     """
     renderer = GloveRenderer(model, camera, options, seed)
     for i in range(len(sequence)):
-        out = renderer.render(sequence.posture(i), frame=i, time_s=sequence.time_s(i))
+        # No label image: only the image and the truth are yielded, and they do not depend on it.
+        out = renderer.render(sequence.posture(i), frame=i, time_s=sequence.time_s(i), labels=False)
         yield out.image_bgr, out.truth
 
 

@@ -16,6 +16,8 @@ the same ``v``: :func:`label_items_for_visibility` keeps the list from its first
 
 from __future__ import annotations
 
+import math
+
 import cv2
 import numpy as np
 
@@ -30,11 +32,12 @@ OCCLUSION_THRESHOLD = 0.3
 
 def _disk_origin(centre_px: np.ndarray, radius_px: float) -> tuple[int, int, int, int, int, int] | None:
     """Fixed-point centre and radius, half-size and top-left pixel of the disk's window."""
-    if not np.all(np.isfinite(centre_px)) or not np.isfinite(radius_px):
+    u, v, radius = float(centre_px[0]), float(centre_px[1]), float(radius_px)
+    if not (math.isfinite(u) and math.isfinite(v) and math.isfinite(radius)):
         return None
-    cx, cy = int(round(centre_px[0] * SCALE)), int(round(centre_px[1] * SCALE))
-    rr = int(round(radius_px * SCALE))
-    half = int(np.ceil(radius_px)) + 2
+    cx, cy = int(round(u * SCALE)), int(round(v * SCALE))
+    rr = int(round(radius * SCALE))
+    half = math.ceil(radius) + 2
     return cx, cy, rr, half, (cx >> SHIFT) - half, (cy >> SHIFT) - half
 
 
