@@ -27,10 +27,10 @@ alone) that carry its label in the final label image. A caller that needs no lab
 outlines that can decide it (:mod:`handposture.visibility`), with the same values.
 
 The steps live in their own modules: the options in :mod:`handposture.render_options`, the
-background and noise in :mod:`handposture.backdrop`, light
-and shading in :mod:`handposture.shading`, the 3-D pieces in :mod:`handposture.glove_geometry`, the
-outlines, draw list and drawing in :mod:`handposture.raster` and the visibility in
-:mod:`handposture.visibility`. This module puts them together.
+background and noise in :mod:`handposture.backdrop`, light and shading in :mod:`handposture.shading`,
+the 3-D pieces in :mod:`handposture.glove_geometry`, the outlines, draw list and drawing in
+:mod:`handposture.raster` and the visibility in :mod:`handposture.visibility`. This module puts them
+together.
 """
 
 from __future__ import annotations
