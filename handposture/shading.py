@@ -31,9 +31,19 @@ AMBIENT = 0.45
 DIFFUSE = 0.95
 
 
+def norm(v: np.ndarray) -> np.ndarray:
+    """Euclidean norms (..., 1) of real vectors (..., n): ``sqrt(sum v_i^2)``.
+
+    The very operations of ``numpy.linalg.norm(v, axis=-1, keepdims=True)`` on real input (so the
+    same values, bit for bit), without its argument handling, which costs more than the sum for the
+    few vectors of a frame.
+    """
+    return np.sqrt(np.add.reduce(v * v, axis=-1, keepdims=True))
+
+
 def normalize(v: np.ndarray) -> np.ndarray:
     """Vectors (..., n) scaled to unit length (zero vectors left as they are)."""
-    n = np.linalg.norm(v, axis=-1, keepdims=True)
+    n = norm(v)
     return v / np.where(n > 1e-12, n, 1.0)
 
 
