@@ -45,7 +45,9 @@ class IBVSController:
         self.v_max = np.array(features.arm.limits.velocity_rad_s) if scale_to_velocity_limits else None
         self.solver = "ibvs"
 
-    def step(self, q, s_px, s_star_px, s_star_dot_px_s=None) -> ControlOutput:
+    def step(self, q, s_px, s_star_px, s_star_dot_px_s=None,
+             transform_tcp_to_world_star=None) -> ControlOutput:
+        """One step of the law (the desired pose, accepted as the QP controller's, is not used)."""
         t0 = time.perf_counter()
         try:
             self.features.update(np.asarray(q, dtype=float))

@@ -215,10 +215,11 @@ def simulate(controller, trajectory: FeatureTrajectory, q0: np.ndarray,
             s_true = truth.s_px
             measured, log.received[k] = robot_camera.frame_at(t, s_true)
             s_star, s_star_dot = trajectory.at(t0 + t)
-            result = controller.step(q, measured, s_star, s_star_dot)
+            T_star = trajectory.pose_at(t0 + t) if log.Td is not None else None
+            result = controller.step(q, measured, s_star, s_star_dot, T_star)
             command = trajectory.aperture_at(t0 + t)
             log.record(k, q, s_true, measured, s_star, s_star_dot, result, truth.transform_tcp_to_world,
-                       trajectory.pose_at(t0 + t) if log.Td is not None else None,
+                       T_star,
                        a if command is None else command, a)
             log.jl_viol += int(arm.limits.violations(q) > 0)
             log.fov_viol += int(np.any((s_true < lo_img - 1e-6) | (s_true > hi_img + 1e-6)))

@@ -128,3 +128,29 @@ def table_penetration(log: SimulationLog, guard: TableLimit) -> tuple[int, float
     """Control steps with a guard point below the table top, and the worst depth (mm)."""
     depths = [guard.penetration_m(T) for T in log.transform_tcp_to_world]
     return int(np.count_nonzero(np.asarray(depths) > 0.0)), 1000.0 * float(max(depths, default=0.0))
+
+
+#: A step is on a wrong pose when the image matches the desired one this well (RMS over the points,
+#: pixels) while the gripper is this far from the desired pose (millimetres or degrees).
+WRONG_POSE_IMAGE_PX = 3.0
+WRONG_POSE_MM = 20.0
+WRONG_POSE_DEG = 10.0
+
+
+def wrong_pose_events(log: SimulationLog) -> tuple[int, int]:
+    """``(events, steps)`` on another pose than the desired one with nearly the same image.
+
+    A step counts when the features' RMS error is at most :data:`WRONG_POSE_IMAGE_PX` while the TCP is
+    more than :data:`WRONG_POSE_MM` or :data:`WRONG_POSE_DEG` from the desired pose (the three points'
+    perspective ambiguity: up to four poses project them alike); an event is a run of such steps.
+    Without desired poses in the log, ``(0, 0)``.
+    """
+    if log.desired_transform_tcp_to_world is None:
+        return 0, 0
+    e = np.asarray(log.feature_error_px, float)
+    rms = np.sqrt(np.mean(np.sum(e.reshape(len(e), -1, 2) ** 2, axis=-1), axis=1))
+    off = (1000 * np.asarray(log.position_error_m) > WRONG_POSE_MM) | (np.asarray(log.orientation_error_deg)
+                                                                       > WRONG_POSE_DEG)
+    wrong = (rms <= WRONG_POSE_IMAGE_PX) & off
+    starts = wrong & ~np.concatenate([[False], wrong[:-1]])
+    return int(np.count_nonzero(starts)), int(np.count_nonzero(wrong))

@@ -98,6 +98,8 @@ def summarize(results: Sequence[TrialResult]) -> dict:
             "unsuccessful_by_criterion": dict(criteria.most_common()),
             "table_penetration_steps": int(sum(r.table_penetration_steps for r in ran)),
             "table_penetration_mm_max": float(max((r.table_penetration_mm for r in ran), default=0.0)),
+            "wrong_pose_events": int(sum(r.wrong_pose_events for r in ran)),
+            "wrong_pose_trials": int(sum(r.wrong_pose_events > 0 for r in ran)),
             "lateral_error_mm_median": _median([r.lateral_error_mm for r in ran]),
             "axis_error_deg_median": _median([r.axis_error_deg for r in ran]),
             "track_ok_rate_mean": _mean([r.track_ok_rate for r in rs]),

@@ -51,6 +51,9 @@ class TrialConfig:
         the TCP along the approach.
     open_margin_m:
         The demonstration opens the pinch to the object's width plus this (within the gripper range).
+    table_limit, pose_task:
+        The table guard in the QP, and the low-weight pull to the desired pose
+        (:class:`servo.control.tasks.PoseTask`), the guard against the three points' other poses.
     setup_path, render_options, glove_camera, plan:
         Master-slave setup file (``None``: default), rendering options, glove camera, demonstration plan.
     """
@@ -78,6 +81,7 @@ class TrialConfig:
     fingertip_beyond_tcp_m: float = 0.01
     open_margin_m: float = 0.03
     table_limit: bool = True
+    pose_task: bool = False
     random_imperfections: bool = False
     setup_path: str | None = None
     render_options: RenderOptions = field(default_factory=RenderOptions)
@@ -126,6 +130,8 @@ class TrialResult:
     fov_violations: int = 0
     table_penetration_steps: int = 0
     table_penetration_mm: float = 0.0
+    wrong_pose_events: int = 0
+    wrong_pose_steps: int = 0
     step_time_us_median: float = math.nan
     track_ok_rate: float = math.nan
     render_s: float = 0.0

@@ -28,6 +28,9 @@ def add_trial_options(p: argparse.ArgumentParser) -> None:
     p.add_argument("--robot", default="panda", help="arm (panda or ur5)")
     p.add_argument("--controller", default="qp", choices=("qp", "ibvs"))
     p.add_argument("--solver", default="osqp", help="QP back end (osqp, daqp, any qpsolvers name)")
+    p.add_argument("--pose-task", action="store_true",
+                   help="add the low-weight pull to the desired pose (the guard against the three points' "
+                        "other poses; the live loop always has it)")
     p.add_argument("--setup", default=None, metavar="FILE", help="master-slave setup TOML")
     p.add_argument("--vision", default="tracker", choices=VISION_MODES,
                    help="tracker: render and track every demonstration (default); truth: ablation")
@@ -55,7 +58,8 @@ def trial_config(args: argparse.Namespace) -> TrialConfig:
         raise TrialConfigError(f"--n must be at least 1, got {args.n}")
     cfg = TrialConfig(robot=args.robot, feature_sets=features, controller=args.controller,
                       random_imperfections=args.random_imperfections,
-                      solver=args.solver, setup_path=args.setup, vision=args.vision)
+                      solver=args.solver, setup_path=args.setup, vision=args.vision,
+                      pose_task=bool(getattr(args, "pose_task", False)))
     # Fail fast, before any worker starts, on a bad robot, point set, solver or setup file.
     arm = load_arm(cfg.robot)
     for fs in features:

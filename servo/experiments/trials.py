@@ -50,11 +50,19 @@ from ..control.feature_trajectory import feature_trajectory_from_poses
 from ..control.features import GripperPointFeatures
 from ..control.ibvs import IBVSController
 from ..control.simulation import SimulationConfig, SimulationLog, simulate
+from ..control.tasks import PoseTask
 from ..errors import ServoError
 from ..teleop.demonstration import Demonstration, make_demonstration
 from ..teleop.desired import DesiredTrajectory, desired_from_track
 from ..teleop.mapping import ServoSetup, load_setup
-from .grasp_judgement import grasp_pose, judge_grasp, sample_object, table_guard, table_penetration
+from .grasp_judgement import (
+    grasp_pose,
+    judge_grasp,
+    sample_object,
+    table_guard,
+    table_penetration,
+    wrong_pose_events,
+)
 from .trial_config import TrialConfig, TrialRecord, TrialResult
 
 
@@ -115,7 +123,8 @@ def _controller(arm: Arm, scene: Scene, feature_set: str, config: TrialConfig):
     if config.controller == "ibvs":
         return IBVSController(features, dt, gain=config.gain)
     table = table_guard(arm, scene, config) if config.table_limit else None
-    return QPController.default(features, dt, gain=config.gain, solver=config.solver, table=table)
+    pose = PoseTask(config.gain) if config.pose_task else None
+    return QPController.default(features, dt, gain=config.gain, solver=config.solver, table=table, pose=pose)
 
 
 def _failed(seed: int, feature_sets: Iterable[str], reason: str, **extra) -> list[TrialResult]:
@@ -180,8 +189,10 @@ def run_trial_record(seed: int, config: TrialConfig) -> list[TrialRecord]:
             continue
         judgement = judge_grasp(log, obj, scene.table, G, demo.closing_time_s, config)
         steps, depth_mm = table_penetration(log, table_guard(arm, scene, config))
+        wrong_events, wrong_steps = wrong_pose_events(log)
         result = TrialResult(success=judgement.success, failed=False, reason=judgement.reason,
                              **judgement.measures(), table_penetration_steps=steps,
+                             wrong_pose_events=wrong_events, wrong_pose_steps=wrong_steps,
                              table_penetration_mm=depth_mm, **common, **log_figures(log, demo.closing_time_s),
                              servo_s=time.perf_counter() - start)
         records.append(TrialRecord(result, demo, tuple(track), desired, log, scene))
