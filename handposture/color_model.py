@@ -12,7 +12,7 @@ nearest other tip colour (capped at 12), so neighbouring colours never share a p
 palm dot when it is unsaturated (``S <= S_max``) and either bright for this scene (``V >= V_seed``)
 or a bright spot on its surround: its white top-hat (``V`` minus the morphological opening of ``V``
 by a square larger than a dot, i.e. its excess over the dark glove around it) is at least
-``C_min`` (see :meth:`CueDetector._white_mask <handposture.cues.CueDetector>`).
+``C_min`` (see :func:`handposture.blobs.white_mask`).
 
 The model starts from the hand model's colours (:func:`cue_colors`) and :class:`ColorAdapter`
 re-estimates it on every confidently tracked frame: the palm dots' peak value ``V_d`` and the

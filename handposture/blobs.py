@@ -1,0 +1,417 @@
+"""Colour masks and blobs: the pixels of a cue's colour, its connected blobs, their scores and centres.
+
+Colours come from the hand model (:mod:`handposture.color_model`). A pixel belongs to tip ``k`` when,
+in OpenCV's HSV (H in 0..180, S and V in 0..255),
+
+.. math::
+
+    d_H(H, H_k) \\le \\tau_k, \\qquad S \\ge S_{min,k}, \\qquad V \\ge V_{min},
+
+with the circular hue distance ``d_H`` and a tolerance ``tau_k`` of 45 % of the hue distance to the
+nearest other tip colour (capped), so neighbouring colours never share a pixel. A pixel is a palm-dot
+pixel when it is unsaturated and bright (``S <= S_max``, ``V >= V_seed``); the dot is then re-grown at
+a lower, local threshold halfway between the surrounding glove and the dot's peak, so that the
+shaded side of the sphere is included and the centroid is not pulled towards the light
+(:func:`refine_white`).
+
+Every connected blob in a search window is scored (``score`` in 0..1, the product of)
+
+* area against the expected area ``pi r^2`` (``r`` from the predicted depth, if known),
+* fill ratio ``area / (pi (max(w, h) / 2)^2)`` (a disk fills ~1, streaks and clutter less),
+* distance to the predicted position relative to the window,
+* for palm dots, darkness of the ring around the blob (a dot sits on the dark glove; highlights on
+  coloured tips and the bright background do not),
+
+and the best blob above :data:`MIN_SCORE` is the cue, its centroid the sub-pixel position (pixel
+centres at integer coordinates, as in :mod:`handposture.camera`) and its score the confidence.
+
+Two palm dots touching in the image make one white component: :func:`white_pieces` splits it at its
+brightness maxima (:func:`bright_cores` for a dot merged with a bright background).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import cv2
+import numpy as np
+
+from .color_model import CueColors
+
+#: Blobs scoring below this are rejected.
+MIN_SCORE = 0.15
+
+
+@dataclass(frozen=True)
+class Blob:
+    """One scored blob.
+
+    Attributes
+    ----------
+    uv:
+        Shape (2,), centre in frame pixels.
+    area:
+        Pixel count.
+    score:
+        Score in 0..1 (see the module docstring).
+    weak:
+        Kept only by a ring floor: background, not glove, around it.
+    """
+
+    uv: np.ndarray
+    area: float
+    score: float
+    weak: bool = False
+
+
+def all_finite(a) -> bool:
+    """``numpy.all(numpy.isfinite(a))`` for a few numbers, without the NumPy call overhead."""
+    return all(map(math.isfinite, np.asarray(a, float).ravel().tolist()))
+
+
+def components(mask: np.ndarray, connectivity: int):
+    """``cv2.connectedComponentsWithStats`` with 16-bit labels whenever they cannot overflow.
+
+    Same components, stats and centroids; 16-bit labels take OpenCV's sequential path, 2-3 times
+    faster on the tracker's small windows. The most components a ``h x w`` mask can hold is
+    ``ceil(h/2) ceil(w/2)`` (8-connectivity) or ``ceil(h w / 2)`` (4-connectivity, a checkerboard).
+    """
+    h, w = mask.shape[:2]
+    most = ((h + 1) // 2) * ((w + 1) // 2) if connectivity == 8 else (h * w + 1) // 2
+    ltype = cv2.CV_16U if most + 1 <= 65535 else cv2.CV_32S
+    return cv2.connectedComponentsWithStats(mask, connectivity=connectivity, ltype=ltype)
+
+
+# ---------------------------------------------------------------------- masks
+def range_mask(hsv: np.ndarray, parts: tuple) -> np.ndarray:
+    """Pixels of ``hsv`` inside one or two ``(low, high)`` HSV ranges (a hue range may wrap)."""
+    mask = cv2.inRange(hsv, parts[0][0], parts[0][1])
+    if len(parts) > 1:
+        mask |= cv2.inRange(hsv, parts[1][0], parts[1][1])
+    return mask
+
+
+def white_mask(hsv: np.ndarray, colors: CueColors, radius: float, level: float | None,
+               frame_width: int) -> np.ndarray:
+    """Palm-dot seed pixels of a window: unsaturated and bright for this scene or, with a
+    ``level``, also bright spots on their surround (white top-hat, see
+    :mod:`handposture.color_model`) at least ``level`` times as bright as the brightest of them.
+
+    The top-hat's square is wider than a dot (``2.5 r``, or 4 % of the image width when the
+    dot's size is not known), so the opening keeps the glove's and the background's level and
+    removes the dots. The contrast a seed needs is the scene's ``C_min``, or 40 % of the
+    strongest unsaturated spot of the window, whichever is larger (noise alone never seeds).
+    A bright gap of background between dark fingers is such a spot too; ``level`` (tried from
+    high to low by :meth:`~handposture.cue_detector.CueDetector.find_whites`) keeps it apart from
+    the dots, which are brighter.
+    """
+    c = colors
+    mask = cv2.inRange(hsv, (0, 0, c.white_seed_value), (180, c.white_max_saturation, 255))
+    if level is None:
+        return mask
+    side = 2.5 * radius if math.isfinite(radius) and radius > 0 else 0.04 * frame_width
+    k = 2 * int(math.ceil(side / 2.0)) + 1
+    if min(hsv.shape[:2]) <= k:
+        return mask
+    value = np.ascontiguousarray(hsv[..., 2])
+    tophat = cv2.morphologyEx(value, cv2.MORPH_TOPHAT, cv2.getStructuringElement(cv2.MORPH_RECT, (k, k)))
+    low_s = cv2.inRange(hsv, (0, 0, c.min_value), (180, c.white_max_saturation, 255))
+    peak = cv2.minMaxLoc(tophat, low_s)[1] if cv2.countNonZero(low_s) else 0.0
+    thr = max(c.white_min_contrast, 0.4 * peak)
+    spots = cv2.threshold(tophat, math.ceil(thr) - 1, 255, cv2.THRESH_BINARY)[1] & low_s
+    if level > 0 and cv2.countNonZero(spots):
+        brightest = cv2.minMaxLoc(value, spots)[1]
+        spots &= cv2.threshold(value, math.ceil(level * brightest) - 1, 255, cv2.THRESH_BINARY)[1]
+    return mask | spots
+
+
+# ---------------------------------------------------------------------- blobs and scores
+def find_blobs(mask: np.ndarray, offset: tuple[int, int], predicted: np.ndarray | None, radius: float,
+               window: float, frame_size: tuple[int, int], hsv: np.ndarray | None = None,
+               colors: CueColors | None = None, white: bool = False, max_blobs: int = 1,
+               ring_floor: float = 0.0) -> list[Blob]:
+    """The best-scoring blobs of a window's ``mask``, best first (see the module docstring).
+
+    Parameters
+    ----------
+    mask:
+        The window's colour mask (uint8).
+    offset:
+        ``(u0, v0)``, the window's top-left pixel in the frame.
+    predicted:
+        One predicted position (2,) or several (n, 2) in frame pixels (distance to the nearest), or
+        None.
+    radius:
+        Expected radius in pixels (NaN: unknown).
+    window:
+        Window half-size, the scale of the distance score.
+    frame_size:
+        ``(width_px, height_px)`` of the frame.
+    hsv, colors, white:
+        Palm dots (``white`` with the window's ``hsv`` and the ``colors``): components split into
+        the dots they hold (:func:`white_pieces`) and scored with their ring's darkness.
+    max_blobs:
+        How many blobs to return at most.
+    ring_floor:
+        Least ring factor of a white blob; a blob kept only by it is ``weak``.
+    """
+    # Label only the box around the mask's pixels (most of a window is empty).
+    bx, by, bw, bh = cv2.boundingRect(mask)
+    if bw == 0 or bh == 0:
+        return []
+    n, labels, stats, centroids = components(mask[by:by + bh, bx:bx + bw], 8)
+    if n <= 1:
+        return []
+    origin = (float(offset[0] + bx), float(offset[1] + by))
+    white = white and hsv is not None
+    if white:
+        pieces = white_pieces(hsv[by:by + bh, bx:bx + bw], labels, stats, centroids, radius, colors,
+                              frame_size)
+        # Ring boxes back in the window's coordinates (the ring may reach past the mask's box).
+        pieces = [(c, a, w, h, (b[0] + bx, b[1] + by, b[2], b[3])) for c, a, w, h, b in pieces]
+    else:
+        st, ce = stats.tolist(), centroids.tolist()
+        pieces = [(ce[j], float(st[j][4]), st[j][2], st[j][3], None) for j in range(1, n)]
+    if not pieces:
+        return []
+    return _scored(pieces, origin, predicted, radius, window, frame_size, hsv if white else None, colors,
+                   max_blobs, ring_floor)
+
+
+def _scored(pieces: list[tuple], origin: tuple[float, float], predicted: np.ndarray | None, radius: float,
+            window: float, frame_size: tuple[int, int], hsv: np.ndarray | None, colors: CueColors | None,
+            max_blobs: int, ring_floor: float) -> list[Blob]:
+    """Score ``pieces`` ``(uv_local, area, w, h, ring box)`` (with their ring when ``hsv`` is given)."""
+    # A handful of blobs per window: scored on plain floats (see the module docstring).
+    ox, oy = origin
+    sized = math.isfinite(radius) and radius > 0
+    min_area = max(3.0, 0.06 * math.pi * radius * radius) if sized else 3.0
+    preds = None
+    if predicted is not None and all_finite(predicted):
+        preds = np.asarray(predicted, float).reshape(-1, 2).tolist()
+    win = max(window, 1.0)
+    near_scale = max(2.0 * radius, 3.0) if sized else 0.0
+    big = 0.02 * frame_size[0] * frame_size[1]
+    out = []
+    for c, area, w, h, box in pieces:
+        weak = False
+        if area < min_area:
+            continue
+        u, v = float(c[0]) + ox, float(c[1]) + oy
+        fill = area / (math.pi * (max(w, h) / 2.0) ** 2)
+        s_fill = min(max(fill / 0.75, 0.0), 1.0) ** 2
+        if sized:
+            ratio = math.log(area / (math.pi * radius * radius))
+            # Partly hidden blobs are smaller: penalise small ones less than big ones.
+            z = ratio / 1.6 if ratio < 0 else ratio / 0.6
+            s_area = math.exp(-0.5 * z * z)
+        else:
+            # No expected size: a cue is at least a few pixels across and not a big region.
+            s_area = 0.0 if (area < 12 or area > big) else 1.0
+        s_near = 0.0
+        if preds is not None:
+            dist = min(math.hypot(u - pu, v - pv) for pu, pv in preds)
+            s_dist = math.exp(-0.5 * (dist / win) ** 2)
+            if sized:
+                s_near = math.exp(-0.5 * (dist / near_scale) ** 2)
+        else:
+            s_dist = 1.0
+        score = s_fill * s_area * (0.5 + 0.5 * s_dist)
+        if hsv is not None and score >= MIN_SCORE:
+            # A dot on the hand's silhouette has background, not glove, around part of it: a
+            # blob of the expected size right where the posture predicts a dot needs no ring.
+            # With a ``ring_floor`` such a dot stays a (weak) candidate: the acquisition's
+            # search over triples tells it from white spots of the background.
+            ring = ring_darkness(hsv, box, colors)
+            factor = ring + (1.0 - ring) * s_near
+            weak = factor < ring_floor
+            score = score * max(factor, ring_floor)
+        if score >= MIN_SCORE:
+            out.append((score, u, v, area, weak))
+    out.sort(key=lambda b: -b[0])
+    return [Blob(np.array([u, v]), area, score, weak) for score, u, v, area, weak in out[:max_blobs]]
+
+
+def ring_darkness(hsv: np.ndarray, box: tuple[int, int, int, int], colors: CueColors) -> float:
+    """1 when the ring around a blob's box ``(x, y, w, h)`` is as dark as the glove, 0 when as bright."""
+    x, y, w, h = box
+    pad = max(2, (max(w, h) + 1) // 2)
+    x0, y0 = max(0, x - pad), max(0, y - pad)
+    x1, y1 = min(hsv.shape[1], x + w + pad), min(hsv.shape[0], y + h + pad)
+    v = hsv[y0:y1, x0:x1, 2]
+    ring = np.concatenate([v[0], v[-1], v[:, 0], v[:, -1]])
+    if ring.size == 0:
+        return 0.0
+    # Fraction of dark ring pixels (the mean of a boolean array); clipped on plain floats.
+    dark = np.count_nonzero(ring <= 0.5 * (colors.white_seed_value + colors.glove_value))
+    return min(max((dark / ring.size - 0.3) / 0.5, 0.0), 1.0)
+
+
+# ---------------------------------------------------------------------- touching dots
+def white_pieces(hsv: np.ndarray, labels: np.ndarray, stats: np.ndarray, centroids: np.ndarray,
+                 radius: float, colors: CueColors, frame_size: tuple[int, int]) -> list[tuple]:
+    """White components, each split into the dots it holds: ``(uv_local, area, w, h, box)``.
+
+    Seen obliquely, two palm dots can touch in the image and make one component. Such a
+    component has more than one brightness maximum (each dot is a shaded sphere, brightest
+    near its centre): thresholds rising from the seed level to ``peak`` are tried until the
+    component breaks into several cores of comparable size, far enough apart to be distinct
+    dots (at least 0.6 of the distance ``2 sqrt(A / (n pi))`` of ``n`` touching disks of total
+    area ``A``); the component's pixels are then shared among the cores by nearest core
+    (Voronoi), so each dot gets its own centroid. ``box`` is the whole component's box (the
+    dark ring a dot sits in surrounds the touching pair, not each dot).
+    """
+    out = []
+    for j in range(1, stats.shape[0]):
+        x, y, w, h, area = (int(v) for v in stats[j, :5])
+        box = (x, y, w, h)
+        if area < 3:
+            continue
+        expected = np.pi * radius * radius if np.isfinite(radius) and radius > 0 else None
+        if area < 16 or (expected is not None and area < 1.5 * expected):
+            out.append((centroids[j], float(area), w, h, box))
+            continue
+        comp = labels[y:y + h, x:x + w] == j
+        val = hsv[y:y + h, x:x + w, 2]
+        vals = np.where(comp, val, 0)
+        peak = float(vals.max())
+        # Seeds found by contrast may be darker than the scene's seed level.
+        seed_v = min(colors.white_seed_value, float(val[comp].min()))
+        big = expected * 4.0 if expected is not None else 0.02 * frame_size[0] * frame_size[1]
+        if area > big:
+            # A bright background the dot touches: keep only the dot-sized cores brighter
+            # than it (centroids of the brightest part; coarser than a whole dot's).
+            out.extend(bright_cores(vals, x, y, seed_v, peak, expected))
+            continue
+        cores = _distinct_cores(vals, seed_v, peak, area)
+        if cores is None:
+            # One dot merged with a bright background it touches (on the hand's silhouette):
+            # its brighter core, if there is one of a dot's size; else the whole component.
+            found = bright_cores(vals, x, y, seed_v, peak, expected) if expected else []
+            out.extend(found or [(centroids[j], float(area), w, h, box)])
+            continue
+        out.extend(_voronoi_pieces(comp, cores, x, y, box))
+    return out
+
+
+def _distinct_cores(vals: np.ndarray, seed_v: float, peak: float, area: int) -> np.ndarray | None:
+    """Centroids (n, 2) of the first set of comparable, distinct bright cores of a component at a
+    rising threshold (see :func:`white_pieces`), or None when it does not break up."""
+    for frac in (0.25, 0.45, 0.6, 0.7, 0.8, 0.87):
+        thr = seed_v + frac * (peak - seed_v)
+        m = (vals > thr).astype(np.uint8)
+        nc, _, cs, cc = components(m, 4)
+        if nc <= 2:
+            continue
+        a = cs[1:, cv2.CC_STAT_AREA]
+        big = np.nonzero((a >= 3) & (a >= 0.2 * a.max()))[0]
+        if big.size < 2:
+            continue
+        c = cc[1 + big]
+        d = np.linalg.norm(c[:, None] - c[None], axis=-1)
+        sep = 2.0 * np.sqrt(area / (np.pi * big.size))
+        if np.min(d[np.triu_indices(big.size, 1)]) >= 0.6 * sep:
+            return c
+    return None
+
+
+def _voronoi_pieces(comp: np.ndarray, cores: np.ndarray, x: int, y: int, box: tuple) -> list[tuple]:
+    """The pixels of a component (boolean ``comp`` at ``(x, y)``) shared among ``cores`` by nearest
+    core: one piece ``(uv_local, area, w, h, box)`` per core that gets any."""
+    out = []
+    ys, xs = np.nonzero(comp)
+    d2 = (xs[:, None] - cores[None, :, 0]) ** 2 + (ys[:, None] - cores[None, :, 1]) ** 2
+    own = np.argmin(d2, axis=1)
+    for k in range(len(cores)):
+        sel = own == k
+        if not np.any(sel):
+            continue
+        px, py = xs[sel], ys[sel]
+        out.append((np.array([x + px.mean(), y + py.mean()]), float(sel.sum()),
+                    int(px.max() - px.min() + 1), int(py.max() - py.min() + 1), box))
+    return out
+
+
+def bright_cores(vals: np.ndarray, x: int, y: int, seed_v: float, peak: float,
+                 expected: float | None) -> list[tuple]:
+    """Dot-sized cores of a large bright region, at the lowest level that isolates some."""
+    largest = 2.5 * expected if expected is not None else 400.0
+    for frac in (0.45, 0.6, 0.7, 0.8, 0.87):
+        m = (vals > seed_v + frac * (peak - seed_v)).astype(np.uint8)
+        nc, _, cs, cc = components(m, 4)
+        found = []
+        for k in range(1, nc):
+            cx, cy, cw, ch, ca = (int(v) for v in cs[k, :5])
+            if ca >= 4 and ca <= largest and ca >= 0.5 * np.pi * (max(cw, ch) / 2.0) ** 2:
+                found.append((cc[k] + [x, y], float(ca), cw, ch, (x + cx, y + cy, cw, ch)))
+        if found:
+            return found
+    return []
+
+
+# ---------------------------------------------------------------------- sub-pixel dot centres
+def refine_white(hsv: np.ndarray, blob_uv_local: np.ndarray, radius: float, colors: CueColors,
+                 others_local: list | None = None) -> np.ndarray | None:
+    """Re-grow a palm dot at a local threshold; returns the centroid (local coords) or None.
+
+    In a square around the seed, the threshold is ``floor + 0.25 (peak - floor)`` with ``floor``
+    the glove's brightness on the square's border, so the whole silhouette of the shaded sphere
+    is kept. Pixels nearer another dot (``others_local``, n (u, v) pairs) than this one are left out,
+    so a touching neighbour is not grown into. The square grows while the dot touches its
+    border; a dot still touching it at the largest size is merged with something bright, and
+    None is returned (keep the seed blob).
+    """
+    cu, cv = int(round(float(blob_uv_local[0]))), int(round(float(blob_uv_local[1])))
+    for factor in (1.6, 2.4, 3.5):
+        half = int(np.ceil(factor * radius + 3))
+        x0, y0 = max(0, cu - half), max(0, cv - half)
+        x1, y1 = min(hsv.shape[1], cu + half + 1), min(hsv.shape[0], cv + half + 1)
+        patch = hsv[y0:y1, x0:x1]
+        val = patch[..., 2]
+        ring = np.sort(np.concatenate([val[0], val[-1], val[:, 0], val[:, -1]]))
+        # 30th percentile (linear interpolation, as numpy.percentile) without its overhead.
+        pos = 0.3 * (ring.size - 1)
+        k = int(pos)
+        r0 = float(ring[k])
+        floor = r0 + (pos - k) * (float(ring[min(k + 1, ring.size - 1)]) - r0)
+        peak = float(val.max())
+        if peak - floor < min(40.0, 0.3 * colors.dot_contrast):
+            return None
+        thr = floor + 0.25 * (peak - floor)
+        # val >= thr and S <= S_max + 30, in one inRange (integer V: val >= ceil(thr)).
+        mask = cv2.inRange(patch, (0, 0, math.ceil(thr)), (255, colors.white_max_saturation + 30, 255))
+        if others_local is not None and len(others_local):
+            mask = _nearer_than_others(mask, (x0, y0, x1, y1), blob_uv_local, others_local)
+        n, labels, stats, centroids = components(mask, 8)
+        if n <= 1:
+            return None
+        sy = min(max(cv - y0, 0), labels.shape[0] - 1)
+        sx = min(max(cu - x0, 0), labels.shape[1] - 1)
+        seed = labels[sy, sx]
+        if seed == 0:
+            seed = 1 + int(np.argmax(stats[1:, cv2.CC_STAT_AREA]))
+        x, y, w, h = stats[seed, :4]
+        inner_x = (x > 0 or x0 == 0) and (x + w < mask.shape[1] or x1 == hsv.shape[1])
+        inner_y = (y > 0 or y0 == 0) and (y + h < mask.shape[0] or y1 == hsv.shape[0])
+        touches = x == 0 or y == 0 or x + w >= mask.shape[1] or y + h >= mask.shape[0]
+        if not touches:
+            return centroids[seed] + np.array([x0, y0], float)
+        if not (inner_x and inner_y):
+            continue
+    return None
+
+
+def _nearer_than_others(mask: np.ndarray, rect: tuple[int, int, int, int], blob_uv_local: np.ndarray,
+                        others_local: list) -> np.ndarray:
+    """``mask`` (of the square ``rect = (x0, y0, x1, y1)``) without the pixels nearer another dot than
+    this one: for each other dot ``o``, the half-plane ``2 (o - c).g <= |o|^2 - |c|^2``."""
+    x0, y0, x1, y1 = rect
+    gx = np.arange(x0, x1, dtype=float)[None, :]
+    gy = np.arange(y0, y1, dtype=float)[:, None]
+    bu, bv = float(blob_uv_local[0]), float(blob_uv_local[1])
+    keep = mask > 0
+    for ox, oy in others_local:
+        lim = ox * ox + oy * oy - bu * bu - bv * bv
+        keep &= (2.0 * (ox - bu)) * gx + (2.0 * (oy - bv)) * gy <= lim
+    return keep.astype(np.uint8)

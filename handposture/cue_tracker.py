@@ -1,0 +1,238 @@
+"""The cue tracker: the eight cues followed from frame to frame in windows around their predictions.
+
+Each cue is searched (by the :class:`~handposture.cue_detector.CueDetector`) in a square around its
+prediction whose half-size grows when the cue is lost; only when the palm is lost is the whole frame
+searched. The palm dots' blobs are assigned to their predictions jointly; two found dots re-predict
+the third by the image similarity that takes their predictions onto them. After a whole-frame search
+the likeliest triple of dot blobs is labelled by the detector.
+"""
+
+from __future__ import annotations
+
+import itertools
+import math
+
+import cv2
+import numpy as np
+
+from .blobs import Blob, all_finite
+from .color_model import CueColors
+from .cue_detector import CueDetector
+from .cues import CuePrediction, CueSet
+from .model import HandModel
+
+
+def _nanmean_if_finite(values: list[float]) -> float:
+    """``numpy.nanmean(values)`` if any value is finite, else NaN (plain floats; NumPy sums a few
+    numbers in order, so the result is the same to the bit)."""
+    if not any(map(math.isfinite, values)):
+        return math.nan
+    total, n = 0.0, 0
+    for v in values:
+        if v == v:
+            total += v
+            n += 1
+    return total / n
+
+
+class CueTracker:
+    """Windowed tracking of the eight cues from frame to frame.
+
+    Each cue is searched near its prediction (given by the caller, for instance from the posture, or
+    else extrapolated at constant velocity from the last two positions) in a window whose half-size
+    doubles every frame the cue stays lost, up to ``max_window_px``. The palm dots, when all lost, are
+    searched in the whole frame; a tip lost beyond the largest window is left unseen until the
+    posture predicts it somewhere (no full-frame search per lost tip, so a hidden tip costs little).
+    """
+
+    def __init__(self, model: HandModel, image_size: tuple[int, int], colors: CueColors | None = None,
+                 window_px: int = 14, max_window_px: int = 120):
+        self.detector = CueDetector(model, image_size, window_px, max_window_px, colors)
+        # How far a fingertip can be from the palm dots' centroid, in units of the dots' largest
+        # spacing (an upper bound: knuckle distance plus the straight finger).
+        m = np.asarray(model.markers_hand_m, float)
+        centre = m.mean(axis=0)
+        spacing = max(float(np.linalg.norm(m[a] - m[b])) for a, b in ((0, 1), (1, 2), (0, 2)))
+        reach = max(float(np.hypot(f.lengths_m[0] - centre[0], centre[2])) + float(np.sum(f.lengths_m[1:]))
+                    for f in model.fingers) + model.tip_radius_m
+        self._reach_ratio = reach / spacing
+        self.reset()
+
+    def reset(self) -> None:
+        self.last = np.full((8, 2), np.nan)
+        self.velocity = np.zeros((8, 2))
+        self.radius = np.full(8, np.nan)
+        self.lost = np.full(8, 1000, dtype=int)
+
+    def _half(self, i: int) -> float:
+        d = self.detector
+        r = float(self.radius[i])
+        base = max(d.window_px, 2.0 * (r if math.isfinite(r) else 8.0))
+        return float(min(base * (2.0 ** min(int(self.lost[i]), 8)), d.max_window_px))
+
+    def update(self, image_bgr: np.ndarray, prediction: CuePrediction | None = None) -> CueSet:
+        """Detect the cues of a new frame and update the tracking state."""
+        d = self.detector
+        pred = self.last + self.velocity
+        radius = self.radius.copy()
+        if prediction is not None:
+            p = np.asarray(prediction.uv_px, float)
+            good = np.all(np.isfinite(p), axis=1)
+            pred = np.where(good[:, None], p, pred)
+            r = np.asarray(prediction.radius_px, float)
+            radius = np.where(np.isfinite(r), r, radius)
+        uv = np.full((8, 2), np.nan)
+        conf = np.zeros(8)
+        rad = np.full(8, np.nan)
+        full_frame = False
+        candidates = None
+        shared = None  # HSV of a region converted once for several windows
+        # ---------------- palm dots
+        palm_pred = pred[:3]
+        have_pred = np.all(np.isfinite(palm_pred), axis=1)
+        r_palm = _nanmean_if_finite(radius[:3].tolist())
+        if np.any(have_pred) and np.all(self.lost[:3] < 8):
+            # One window around all predicted dots, blobs assigned to the predictions jointly.
+            half = max(self._half(i) for i in range(3) if have_pred[i])
+            blobs = d.find_whites(image_bgr, palm_pred[have_pred], r_palm, half, max_blobs=5)
+            for i, b in self._assign(palm_pred, have_pred, blobs, half):
+                uv[i], conf[i], rad[i] = b.uv, b.score, np.sqrt(b.area / np.pi)
+            got = np.isfinite(uv[:3, 0])
+            if got.sum() == 2 and have_pred.all():
+                # Two dots found: the image similarity taking their predictions onto them
+                # re-predicts the third (fast turns move the dots farther than the window).
+                (i, j), k = np.nonzero(got)[0], int(np.nonzero(~got)[0][0])
+                zi, zj = complex(*palm_pred[i]), complex(*palm_pred[j])
+                wi, wj = complex(*uv[i]), complex(*uv[j])
+                if abs(zj - zi) > 1e-6:
+                    zk = wi + (wj - wi) / (zj - zi) * (complex(*palm_pred[k]) - zi)
+                    guess = np.array([zk.real, zk.imag])
+                    # Pinned down by the two found dots: a dot with background around it will do.
+                    again = [b for b in d.find_whites(image_bgr, guess, radius[k], half, max_blobs=3,
+                                                      weak=True)
+                             if min(np.linalg.norm(b.uv - uv[i]), np.linalg.norm(b.uv - uv[j])) > 1.0]
+                    if again:
+                        b = min(again, key=lambda b: np.linalg.norm(b.uv - guess))
+                        if np.linalg.norm(b.uv - guess) < half:
+                            uv[k], conf[k], rad[k] = b.uv, b.score, np.sqrt(b.area / np.pi)
+        if np.sum(np.isfinite(uv[:3, 0])) < 3 and not np.all(np.isfinite(uv[:3, 0])):
+            n_found = int(np.sum(np.isfinite(uv[:3, 0])))
+            if n_found < 2 or not np.all(self.lost[:3] < 8):
+                # Palm lost: search the whole frame, label by geometry (and previous positions).
+                full_frame = True
+                shared = (cv2.cvtColor(image_bgr, cv2.COLOR_BGR2HSV), (0, 0, d.width, d.height))
+                # The dots' size is not known either (a stale size would select specks of its size).
+                blobs = d.find_whites(image_bgr, None, math.nan, None, max_blobs=6, shared=shared)
+                uv[:3], conf[:3], rad[:3] = np.nan, 0.0, np.nan
+                if len(blobs) >= 3:
+                    candidates = (np.array([b.uv for b in blobs]),
+                                  np.sqrt(np.array([b.area for b in blobs]) / np.pi),
+                                  np.array([b.weak for b in blobs]))
+                    triple = self._best_triple(blobs)
+                    pts = np.array([b.uv for b in triple])
+                    prev = self.last[:3] if np.all(self.lost[:3] < 3) else None
+                    labelled = d.label_palm(pts, prev)
+                    for i in range(3):
+                        j = int(np.argmin(np.linalg.norm(pts - labelled[i], axis=1)))
+                        uv[i], conf[i] = labelled[i], triple[j].score
+                        rad[i] = np.sqrt(triple[j].area / np.pi)
+        # ---------------- tips
+        searches = {}
+        hand = self._hand_window(uv[:3]) if full_frame else (None, None)
+        for k in range(5):
+            i = 3 + k
+            if all_finite(pred[i]):
+                searches[k] = (pred[i], self._half(i))
+            elif full_frame or self.lost[i] >= 1000:
+                searches[k] = hand
+        if shared is None and len(searches) > 1:
+            # One conversion for all tip windows when their union is no bigger than their sum.
+            rects = [d.tip_rect(p, h) for p, h in searches.values()]
+            union = (min(r[0] for r in rects), min(r[1] for r in rects),
+                     max(r[2] for r in rects), max(r[3] for r in rects))
+            w, h = union[2] - union[0], union[3] - union[1]
+            area = w * h
+            if w > 0 and h > 0 and area <= sum((r[2] - r[0]) * (r[3] - r[1]) for r in rects):
+                u0, v0, u1, v1 = union
+                shared = (cv2.cvtColor(image_bgr[v0:v1, u0:u1], cv2.COLOR_BGR2HSV), union)
+        for k in range(5):
+            i = 3 + k
+            blob = None
+            if k in searches:
+                p, h = searches[k]
+                blob = d.find_tip(image_bgr, k, p, radius[i], h, shared=shared)
+            if blob is not None:
+                uv[i], conf[i], rad[i] = blob.uv, blob.score, np.sqrt(blob.area / np.pi)
+        # ---------------- state
+        seen = np.all(np.isfinite(uv), axis=1)
+        new_vel = np.where((seen & (self.lost == 0))[:, None], uv - self.last, 0.0)
+        self.velocity = np.where(seen[:, None], new_vel, self.velocity * 0.5)
+        self.last = np.where(seen[:, None], uv, self.last)
+        self.radius = np.where(seen, rad, self.radius)
+        self.lost = np.where(seen, 0, np.minimum(self.lost + 1, 1000))
+        return CueSet(uv, seen, np.where(seen, conf, 0.0), rad, full_frame,
+                      *(candidates if candidates is not None else (None, None, None)))
+
+    def _hand_window(self, palm_uv_px: np.ndarray) -> tuple[np.ndarray | None, float | None]:
+        """``(centre, half-size)`` of the square that holds every fingertip the palm dots allow: the
+        dots' centroid, and 1.5 times the hand's reach in units of the dots' largest image spacing
+        (the least foreshortened); ``(None, None)`` (the whole frame) without three dots."""
+        if not all_finite(palm_uv_px):
+            return None, None
+        p = np.asarray(palm_uv_px, float)
+        spacing = max(float(np.hypot(*(p[a] - p[b]))) for a, b in ((0, 1), (1, 2), (0, 2)))
+        return p.mean(axis=0), 1.5 * self._reach_ratio * spacing
+
+    @staticmethod
+    def _assign(predicted: np.ndarray, have: np.ndarray, blobs: list[Blob], gate: float
+                ) -> list[tuple[int, Blob]]:
+        """Distinct blobs for the predicted dots, minimising ``sum (d / gate)^2 - score``.
+
+        A dot may stay unassigned at cost 1 (as if one gate away with no score); a blob farther
+        than ``gate`` from a prediction is not assigned to it.
+        """
+        dots = [i for i in range(len(predicted)) if have[i]]
+        g2 = gate * gate
+        # cost[a][j]: dot dots[a] takes blob j (inf beyond the gate); unassigned costs 1.
+        cost = []
+        for i in dots:
+            pu, pv = float(predicted[i][0]), float(predicted[i][1])
+            row = []
+            for b in blobs:
+                dd = ((b.uv[0] - pu) ** 2 + (b.uv[1] - pv) ** 2) / g2
+                row.append(math.inf if dd > 1.0 else dd - b.score)
+            cost.append(row)
+        best, best_cost = [None] * len(dots), float(len(dots))
+
+        def search(a: int, used: frozenset, chosen: list, total: float) -> None:
+            nonlocal best, best_cost
+            if a == len(dots):
+                if total < best_cost:
+                    best, best_cost = chosen[:], total
+                return
+            for j, c in enumerate(cost[a]):
+                if j not in used and math.isfinite(c):
+                    chosen.append(j)
+                    search(a + 1, used | {j}, chosen, total + c)
+                    chosen.pop()
+            chosen.append(None)
+            search(a + 1, used, chosen, total + 1.0)
+            chosen.pop()
+
+        search(0, frozenset(), [], 0.0)
+        return [(i, blobs[j]) for i, j in zip(dots, best, strict=True) if j is not None]
+
+    @staticmethod
+    def _best_triple(blobs: list[Blob]) -> list[Blob]:
+        """Three blobs of similar size, close together, with the best scores."""
+        best, best_cost = blobs[:3], np.inf
+        for tri in itertools.combinations(blobs, 3):
+            areas = np.array([b.area for b in tri])
+            pts = np.array([b.uv for b in tri])
+            r = np.sqrt(areas.mean() / np.pi)
+            span = max(np.linalg.norm(pts[a] - pts[b]) for a, b in ((0, 1), (1, 2), (0, 2)))
+            size_spread = np.std(np.log(areas))
+            cost = -sum(b.score for b in tri) + 2.0 * size_spread + (0.0 if span < 25 * r else 5.0)
+            if cost < best_cost:
+                best, best_cost = list(tri), cost
+        return best
