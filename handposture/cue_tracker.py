@@ -11,6 +11,8 @@ from __future__ import annotations
 
 import itertools
 import math
+from dataclasses import dataclass
+from typing import NamedTuple
 
 import cv2
 import numpy as np
@@ -33,6 +35,39 @@ def _nanmean_if_finite(values: list[float]) -> float:
             total += v
             n += 1
     return total / n
+
+
+class _TipSearch(NamedTuple):
+    """Where a tip is searched: around ``centre`` with half-size ``half`` (None: the whole frame)."""
+
+    centre: np.ndarray | None
+    half: float | None
+
+
+class _PalmCandidates(NamedTuple):
+    """Every palm-dot blob of a whole-frame search, best first (the :class:`CueSet` fields
+    ``palm_candidates_px``, ``palm_candidate_radius_px``, ``palm_candidate_weak``)."""
+
+    uv_px: np.ndarray
+    radius_px: np.ndarray
+    weak: np.ndarray
+
+
+@dataclass(frozen=True)
+class _FoundCues:
+    """The cues found so far in a frame, filled in place: positions (8, 2), scores (8,), radii (8,)."""
+
+    uv: np.ndarray
+    confidence: np.ndarray
+    radius: np.ndarray
+
+    @staticmethod
+    def none() -> _FoundCues:
+        return _FoundCues(np.full((8, 2), np.nan), np.zeros(8), np.full(8, np.nan))
+
+    def take(self, i: int, blob: Blob) -> None:
+        """Cue ``i`` is ``blob`` (its equivalent radius ``sqrt(area / pi)``)."""
+        self.uv[i], self.confidence[i], self.radius[i] = blob.uv, blob.score, np.sqrt(blob.area / np.pi)
 
 
 class CueTracker:
@@ -71,8 +106,31 @@ class CueTracker:
         return float(min(base * (2.0 ** min(int(self.lost[i]), 8)), d.max_window_px))
 
     def update(self, image_bgr: np.ndarray, prediction: CuePrediction | None = None) -> CueSet:
-        """Detect the cues of a new frame and update the tracking state."""
+        """Detect the cues of a new frame and update the tracking state.
+
+        The palm dots are searched in one window around their predictions (:meth:`_track_palm`), or,
+        when the palm is lost, in the whole frame (:meth:`_acquire_palm`); then the tips, each in its
+        window (:meth:`_track_tips`); last the state moves on (:meth:`_advance`).
+        """
         d = self.detector
+        pred, radius = self._predicted(prediction)
+        found = _FoundCues.none()
+        self._track_palm(image_bgr, pred[:3], radius, found)
+        full_frame, candidates = False, None
+        shared = None  # HSV of a region converted once for several windows
+        if self._palm_lost(found):
+            # Palm lost: search the whole frame, label by geometry (and previous positions).
+            full_frame = True
+            shared = (cv2.cvtColor(image_bgr, cv2.COLOR_BGR2HSV), (0, 0, d.width, d.height))
+            candidates = self._acquire_palm(image_bgr, shared, found)
+        self._track_tips(image_bgr, pred, radius, full_frame, shared, found)
+        seen = self._advance(found)
+        return CueSet(found.uv, seen, np.where(seen, found.confidence, 0.0), found.radius, full_frame,
+                      *(candidates if candidates is not None else (None, None, None)))
+
+    def _predicted(self, prediction: CuePrediction | None) -> tuple[np.ndarray, np.ndarray]:
+        """Predicted positions (8, 2) and radii (8,): the caller's where it gives them, else the
+        constant-velocity extrapolation and the last radii."""
         pred = self.last + self.velocity
         radius = self.radius.copy()
         if prediction is not None:
@@ -81,97 +139,130 @@ class CueTracker:
             pred = np.where(good[:, None], p, pred)
             r = np.asarray(prediction.radius_px, float)
             radius = np.where(np.isfinite(r), r, radius)
-        uv = np.full((8, 2), np.nan)
-        conf = np.zeros(8)
-        rad = np.full(8, np.nan)
-        full_frame = False
-        candidates = None
-        shared = None  # HSV of a region converted once for several windows
-        # ---------------- palm dots
-        palm_pred = pred[:3]
+        return pred, radius
+
+    # ---------------- palm dots
+    def _track_palm(self, image_bgr: np.ndarray, palm_pred: np.ndarray, radius: np.ndarray,
+                    found: _FoundCues) -> None:
+        """The palm dots in one window around all predicted dots (when the palm is not lost), the
+        blobs assigned to the predictions jointly; a third dot re-predicted from two found ones."""
         have_pred = np.all(np.isfinite(palm_pred), axis=1)
+        if not (np.any(have_pred) and np.all(self.lost[:3] < 8)):
+            return
         r_palm = _nanmean_if_finite(radius[:3].tolist())
-        if np.any(have_pred) and np.all(self.lost[:3] < 8):
-            # One window around all predicted dots, blobs assigned to the predictions jointly.
-            half = max(self._half(i) for i in range(3) if have_pred[i])
-            blobs = d.find_whites(image_bgr, palm_pred[have_pred], r_palm, half, max_blobs=5)
-            for i, b in self._assign(palm_pred, have_pred, blobs, half):
-                uv[i], conf[i], rad[i] = b.uv, b.score, np.sqrt(b.area / np.pi)
-            got = np.isfinite(uv[:3, 0])
-            if got.sum() == 2 and have_pred.all():
-                # Two dots found: the image similarity taking their predictions onto them
-                # re-predicts the third (fast turns move the dots farther than the window).
-                (i, j), k = np.nonzero(got)[0], int(np.nonzero(~got)[0][0])
-                zi, zj = complex(*palm_pred[i]), complex(*palm_pred[j])
-                wi, wj = complex(*uv[i]), complex(*uv[j])
-                if abs(zj - zi) > 1e-6:
-                    zk = wi + (wj - wi) / (zj - zi) * (complex(*palm_pred[k]) - zi)
-                    guess = np.array([zk.real, zk.imag])
-                    # Pinned down by the two found dots: a dot with background around it will do.
-                    again = [b for b in d.find_whites(image_bgr, guess, radius[k], half, max_blobs=3,
-                                                      weak=True)
-                             if min(np.linalg.norm(b.uv - uv[i]), np.linalg.norm(b.uv - uv[j])) > 1.0]
-                    if again:
-                        b = min(again, key=lambda b: np.linalg.norm(b.uv - guess))
-                        if np.linalg.norm(b.uv - guess) < half:
-                            uv[k], conf[k], rad[k] = b.uv, b.score, np.sqrt(b.area / np.pi)
-        if np.sum(np.isfinite(uv[:3, 0])) < 3 and not np.all(np.isfinite(uv[:3, 0])):
-            n_found = int(np.sum(np.isfinite(uv[:3, 0])))
-            if n_found < 2 or not np.all(self.lost[:3] < 8):
-                # Palm lost: search the whole frame, label by geometry (and previous positions).
-                full_frame = True
-                shared = (cv2.cvtColor(image_bgr, cv2.COLOR_BGR2HSV), (0, 0, d.width, d.height))
-                # The dots' size is not known either (a stale size would select specks of its size).
-                blobs = d.find_whites(image_bgr, None, math.nan, None, max_blobs=6, shared=shared)
-                uv[:3], conf[:3], rad[:3] = np.nan, 0.0, np.nan
-                if len(blobs) >= 3:
-                    candidates = (np.array([b.uv for b in blobs]),
-                                  np.sqrt(np.array([b.area for b in blobs]) / np.pi),
-                                  np.array([b.weak for b in blobs]))
-                    triple = self._best_triple(blobs)
-                    pts = np.array([b.uv for b in triple])
-                    prev = self.last[:3] if np.all(self.lost[:3] < 3) else None
-                    labelled = d.label_palm(pts, prev)
-                    for i in range(3):
-                        j = int(np.argmin(np.linalg.norm(pts - labelled[i], axis=1)))
-                        uv[i], conf[i] = labelled[i], triple[j].score
-                        rad[i] = np.sqrt(triple[j].area / np.pi)
-        # ---------------- tips
-        searches = {}
-        hand = self._hand_window(uv[:3]) if full_frame else (None, None)
-        for k in range(5):
-            i = 3 + k
-            if all_finite(pred[i]):
-                searches[k] = (pred[i], self._half(i))
-            elif full_frame or self.lost[i] >= 1000:
-                searches[k] = hand
+        half = max(self._half(i) for i in range(3) if have_pred[i])
+        blobs = self.detector.find_whites(image_bgr, palm_pred[have_pred], r_palm, half, max_blobs=5)
+        for i, b in self._assign(palm_pred, have_pred, blobs, half):
+            found.take(i, b)
+        got = np.isfinite(found.uv[:3, 0])
+        if got.sum() == 2 and have_pred.all():
+            self._third_dot(image_bgr, palm_pred, radius, half, got, found)
+
+    def _third_dot(self, image_bgr: np.ndarray, palm_pred: np.ndarray, radius: np.ndarray, half: float,
+                   got: np.ndarray, found: _FoundCues) -> None:
+        """Two dots found: the image similarity taking their predictions onto them re-predicts the
+        third (fast turns move the dots farther than the window), searched for there."""
+        uv = found.uv
+        (i, j), k = np.nonzero(got)[0], int(np.nonzero(~got)[0][0])
+        zi, zj = complex(*palm_pred[i]), complex(*palm_pred[j])
+        wi, wj = complex(*uv[i]), complex(*uv[j])
+        if not abs(zj - zi) > 1e-6:
+            return
+        zk = wi + (wj - wi) / (zj - zi) * (complex(*palm_pred[k]) - zi)
+        guess = np.array([zk.real, zk.imag])
+        # Pinned down by the two found dots: a dot with background around it will do.
+        blobs = self.detector.find_whites(image_bgr, guess, radius[k], half, max_blobs=3, weak=True)
+        again = [b for b in blobs if min(np.linalg.norm(b.uv - uv[i]), np.linalg.norm(b.uv - uv[j])) > 1.0]
+        if again:
+            b = min(again, key=lambda b: np.linalg.norm(b.uv - guess))
+            if np.linalg.norm(b.uv - guess) < half:
+                found.take(k, b)
+
+    def _palm_lost(self, found: _FoundCues) -> bool:
+        """Whether the whole frame is searched for the palm: fewer than three dots found, and fewer
+        than two or the palm lost for 8 frames."""
+        n_found = int(np.sum(np.isfinite(found.uv[:3, 0])))
+        return n_found < 3 and (n_found < 2 or not np.all(self.lost[:3] < 8))
+
+    def _acquire_palm(self, image_bgr: np.ndarray, shared: tuple, found: _FoundCues
+                      ) -> _PalmCandidates | None:
+        """The palm dots from a whole-frame search (HSV ``shared``): the likeliest triple of the dot
+        blobs, labelled by geometry (and the previous positions if recent); every blob found is a
+        candidate (None with fewer than three)."""
+        d = self.detector
+        # The dots' size is not known either (a stale size would select specks of its size).
+        blobs = d.find_whites(image_bgr, None, math.nan, None, max_blobs=6, shared=shared)
+        found.uv[:3], found.confidence[:3], found.radius[:3] = np.nan, 0.0, np.nan
+        if len(blobs) < 3:
+            return None
+        candidates = _PalmCandidates(np.array([b.uv for b in blobs]),
+                                     np.sqrt(np.array([b.area for b in blobs]) / np.pi),
+                                     np.array([b.weak for b in blobs]))
+        triple = self._best_triple(blobs)
+        pts = np.array([b.uv for b in triple])
+        prev = self.last[:3] if np.all(self.lost[:3] < 3) else None
+        labelled = d.label_palm(pts, prev)
+        for i in range(3):
+            j = int(np.argmin(np.linalg.norm(pts - labelled[i], axis=1)))
+            found.uv[i], found.confidence[i] = labelled[i], triple[j].score
+            found.radius[i] = np.sqrt(triple[j].area / np.pi)
+        return candidates
+
+    # ---------------- tips
+    def _track_tips(self, image_bgr: np.ndarray, pred: np.ndarray, radius: np.ndarray, full_frame: bool,
+                    shared: tuple | None, found: _FoundCues) -> None:
+        """Each tip searched in its window (:meth:`_tip_searches`), the windows' HSV converted once
+        when that is cheaper (:meth:`_tips_hsv`)."""
+        searches = self._tip_searches(pred, found.uv[:3], full_frame)
         if shared is None and len(searches) > 1:
-            # One conversion for all tip windows when their union is no bigger than their sum.
-            rects = [d.tip_rect(p, h) for p, h in searches.values()]
-            union = (min(r[0] for r in rects), min(r[1] for r in rects),
-                     max(r[2] for r in rects), max(r[3] for r in rects))
-            w, h = union[2] - union[0], union[3] - union[1]
-            area = w * h
-            if w > 0 and h > 0 and area <= sum((r[2] - r[0]) * (r[3] - r[1]) for r in rects):
-                u0, v0, u1, v1 = union
-                shared = (cv2.cvtColor(image_bgr[v0:v1, u0:u1], cv2.COLOR_BGR2HSV), union)
+            shared = self._tips_hsv(image_bgr, searches)
         for k in range(5):
             i = 3 + k
             blob = None
             if k in searches:
                 p, h = searches[k]
-                blob = d.find_tip(image_bgr, k, p, radius[i], h, shared=shared)
+                blob = self.detector.find_tip(image_bgr, k, p, radius[i], h, shared=shared)
             if blob is not None:
-                uv[i], conf[i], rad[i] = blob.uv, blob.score, np.sqrt(blob.area / np.pi)
-        # ---------------- state
+                found.take(i, blob)
+
+    def _tip_searches(self, pred: np.ndarray, palm_uv_px: np.ndarray, full_frame: bool
+                      ) -> dict[int, _TipSearch]:
+        """Where each tip ``k`` (0..4) is searched: around its prediction; without one, after a
+        whole-frame search or when long lost, in the hand's window (:meth:`_hand_window`)."""
+        searches = {}
+        hand = _TipSearch(*self._hand_window(palm_uv_px)) if full_frame else _TipSearch(None, None)
+        for k in range(5):
+            i = 3 + k
+            if all_finite(pred[i]):
+                searches[k] = _TipSearch(pred[i], self._half(i))
+            elif full_frame or self.lost[i] >= 1000:
+                searches[k] = hand
+        return searches
+
+    def _tips_hsv(self, image_bgr: np.ndarray, searches: dict[int, _TipSearch]) -> tuple | None:
+        """``(hsv, rect)`` of the union of the tip windows when it is no bigger than their sum (one
+        conversion for all), else None."""
+        rects = [self.detector.tip_rect(p, h) for p, h in searches.values()]
+        union = (min(r[0] for r in rects), min(r[1] for r in rects),
+                 max(r[2] for r in rects), max(r[3] for r in rects))
+        w, h = union[2] - union[0], union[3] - union[1]
+        area = w * h
+        if w > 0 and h > 0 and area <= sum((r[2] - r[0]) * (r[3] - r[1]) for r in rects):
+            u0, v0, u1, v1 = union
+            return cv2.cvtColor(image_bgr[v0:v1, u0:u1], cv2.COLOR_BGR2HSV), union
+        return None
+
+    # ---------------- state
+    def _advance(self, found: _FoundCues) -> np.ndarray:
+        """Move the state on to this frame's cues; returns which were seen (8,)."""
+        uv, rad = found.uv, found.radius
         seen = np.all(np.isfinite(uv), axis=1)
         new_vel = np.where((seen & (self.lost == 0))[:, None], uv - self.last, 0.0)
         self.velocity = np.where(seen[:, None], new_vel, self.velocity * 0.5)
         self.last = np.where(seen[:, None], uv, self.last)
         self.radius = np.where(seen, rad, self.radius)
         self.lost = np.where(seen, 0, np.minimum(self.lost + 1, 1000))
-        return CueSet(uv, seen, np.where(seen, conf, 0.0), rad, full_frame,
-                      *(candidates if candidates is not None else (None, None, None)))
+        return seen
 
     def _hand_window(self, palm_uv_px: np.ndarray) -> tuple[np.ndarray | None, float | None]:
         """``(centre, half-size)`` of the square that holds every fingertip the palm dots allow: the
