@@ -104,3 +104,37 @@ def direction_log_likelihood(predicted_rad: np.ndarray, observed_rad: float) -> 
     """``log L`` of candidates whose predicted directions are ``predicted_rad`` (any shape)."""
     d = (np.asarray(predicted_rad, float) - observed_rad + math.pi) % (2 * math.pi) - math.pi
     return -0.5 * (d / SIGMA_RAD) ** 2
+
+
+def observed_directions(image_bgr: np.ndarray, cues_uv_px: np.ndarray, cues_radius_px: np.ndarray,
+                        cues_seen: np.ndarray, predicted_radius_px: np.ndarray | None,
+                        phalanx_to_tip_ratio: float, dark_value: float,
+                        fingers: tuple[int, ...] = (1, 2, 3, 4)) -> np.ndarray:
+    """The attachment direction (:func:`attachment_direction`) of each of ``fingers`` (0 the thumb) in
+    a frame, NaN where its tip is not seen, its patch leaves the image or no single arc is found.
+
+    The cues are in the tracker's order (palm dots 0..2, then the tips): finger ``f``'s tip is cue
+    ``3 + f``. Each tip is measured in a patch of half-size ``2 r + 3`` px around its centre, ``r``
+    its radius (at least the predicted one), on the patch's brightness ``V = max(B, G, R)``, with a
+    phalanx of radius ``phalanx_to_tip_ratio * r``.
+    """
+    out = np.full(len(fingers), np.nan)
+    h, w = image_bgr.shape[:2]
+    for i, f in enumerate(fingers):
+        k = 3 + f
+        if not cues_seen[k]:
+            continue
+        r = float(cues_radius_px[k])
+        if predicted_radius_px is not None and math.isfinite(float(predicted_radius_px[k])):
+            r = max(r, float(predicted_radius_px[k]))
+        uv = cues_uv_px[k]
+        half = int(math.ceil(2.0 * r)) + 3
+        u0, v0 = int(uv[0]) - half, int(uv[1]) - half
+        if u0 < 0 or v0 < 0 or u0 + 2 * half + 1 > w or v0 + 2 * half + 1 > h:
+            continue
+        patch = image_bgr[v0:v0 + 2 * half + 1, u0:u0 + 2 * half + 1]
+        value = cv2.max(cv2.max(patch[..., 0], patch[..., 1]), patch[..., 2])
+        got = attachment_direction(value, uv - [u0, v0], r, phalanx_to_tip_ratio * r, dark_value)
+        if got is not None:
+            out[i] = got
+    return out

@@ -15,14 +15,13 @@ from __future__ import annotations
 import math
 from dataclasses import replace
 
-import cv2
 import numpy as np
 
 from .camera import PinholeCamera
 from .color_model import ColorAdapter, cue_colors
 from .cues import CuePrediction, CueSet, CueTracker
 from .errors import TrackingError
-from .finger_direction import attachment_direction, direction_log_likelihood
+from .finger_direction import direction_log_likelihood, observed_directions
 from .finger_filter import FamilyFilter
 from .fingers import FingerFit, FingerSolver
 from .kinematics import finger_points_hand
@@ -307,28 +306,10 @@ class HandTracker:
     def _attachment_directions(self, image_bgr: np.ndarray, cues: CueSet,
                                cue_pred: CuePrediction | None, fingers=(1, 2, 3, 4)) -> np.ndarray:
         """Observed attachment directions of ``fingers`` (NaN where not measurable)."""
-        out = np.full(len(fingers), np.nan)
-        dark = self.cues.detector.colors.dark_value
-        ratio = self.model.phalanx_radius_m / self.model.tip_radius_m
-        for i, f in enumerate(fingers):
-            k = 3 + f  # cue index of finger f
-            if not cues.seen[k]:
-                continue
-            r = float(cues.radius_px[k])
-            if cue_pred is not None and math.isfinite(float(cue_pred.radius_px[k])):
-                r = max(r, float(cue_pred.radius_px[k]))
-            uv = cues.uv_px[k]
-            half = int(math.ceil(2.0 * r)) + 3
-            u0, v0 = int(uv[0]) - half, int(uv[1]) - half
-            h, w = image_bgr.shape[:2]
-            if u0 < 0 or v0 < 0 or u0 + 2 * half + 1 > w or v0 + 2 * half + 1 > h:
-                continue
-            patch = image_bgr[v0:v0 + 2 * half + 1, u0:u0 + 2 * half + 1]
-            value = cv2.max(cv2.max(patch[..., 0], patch[..., 1]), patch[..., 2])
-            got = attachment_direction(value, uv - [u0, v0], r, ratio * r, dark)
-            if got is not None:
-                out[i] = got
-        return out
+        pred_radius = None if cue_pred is None else cue_pred.radius_px
+        return observed_directions(image_bgr, cues.uv_px, cues.radius_px, cues.seen, pred_radius,
+                                   self.model.phalanx_radius_m / self.model.tip_radius_m,
+                                   self.cues.detector.colors.dark_value, fingers)
 
     # -------------------------------------------------------------- main
     def lost(self, frame: int, time_s: float, reason: str, cues: CueSet | None = None) -> TrackFrame:
@@ -361,6 +342,27 @@ class HandTracker:
             return self.lost(frame, time_s, str(exc), cues)
         self.lost_frames = 0
         R, t = wrist.rotation, wrist.translation_m
+        seen = cues.tip_seen
+        q, along, unreachable = self._fit_seen_tips(image_bgr, cues, cue_pred, R, t, q_pred, warnings)
+        occluded = self._infer_hidden(q, R, t, seen, warnings) if not np.all(seen) else []
+        if not unreachable.size and self.since_acquired >= CONFIRM_FRAMES:
+            # A confident frame (every seen tip in reach, the palm hypothesis confirmed): the
+            # scene's exposure and the cue colours are re-estimated on it.
+            self.cues.detector.colors = self.colors.update(image_bgr, cues.uv_px, cues.radius_px, cues.seen)
+        raw = HandPosture(WristPose(R, t), q)
+        smoothed = self.smoother.update(raw, time_s)
+        out = smoothed if self.smoothing else raw
+        self.previous = raw
+        fingers_cam, markers_cam = self.fk(out.wrist.rotation, out.wrist.translation_m, out.angles_rad)
+        return TrackFrame(frame=frame, time_s=time_s, ok=True, posture=out, points_camera_m=fingers_cam,
+                          markers_camera_m=markers_cam, palm_cues_px=cues.palm_uv_px,
+                          tip_cues_px=cues.tip_uv_px, occluded=tuple(occluded), warnings=tuple(warnings),
+                          tip_sigma_m=self._tip_sigmas(fingers_cam[:, 3], along, seen))
+
+    def _fit_seen_tips(self, image_bgr, cues: CueSet, cue_pred, R, t, q_pred, warnings: list[str]):
+        """Angles (5, 3) of the fingers (paper 3.3) and the thumb (3.4) from their seen tip cues (the
+        prediction, or rest, elsewhere), each tip's spread along its line of sight (5,), and the
+        fingers index..little whose cue was out of reach (indices 0..3); warnings appended."""
         q = self.rest_rad.copy() if q_pred is None else q_pred.copy()
         seen = cues.tip_seen
         rays = self.camera.lines_of_sight(np.nan_to_num(cues.tip_uv_px))
@@ -378,33 +380,24 @@ class HandTracker:
             q[0], along[0] = th.q_rad, th.depth_sigma_m
             if not th.reachable:
                 warnings.append(f"thumb tip cue out of reach by {1000 * th.distance_m:.1f} mm")
+        return q, along, unreachable
+
+    def _infer_hidden(self, q: np.ndarray, R, t, seen: np.ndarray, warnings: list[str]) -> list[str]:
+        """Paper 3.5: the unseen fingers, nearest first, flexed until the hand model hides their tips
+        (``q`` updated in place); their names, warnings appended where the model does not hide them."""
         occluded = []
-        if not np.all(seen):
-            fingers_cam, _ = self.fk(R, t, q)
-            order = self.occlusion.visibility_order(fingers_cam[:, 3], seen)
-            for k in order:
-                if seen[k]:
-                    continue
-                res = self.occlusion.infer(k, q[k], R, t, fingers_cam)
-                if res.flexion_step > 0:  # else the prediction is kept: its points are known
-                    q[k] = res.q_rad
-                    fingers_cam[k] = finger_points_hand(self.model.fingers[k], q[k]) @ R.T + t
-                occluded.append(FINGER_NAMES[k])
-                if not res.hidden:
-                    warnings.append(f"{FINGER_NAMES[k]} tip not seen but not hidden by the hand model")
-        if not unreachable.size and self.since_acquired >= CONFIRM_FRAMES:
-            # A confident frame (every seen tip in reach, the palm hypothesis confirmed): the
-            # scene's exposure and the cue colours are re-estimated on it.
-            self.cues.detector.colors = self.colors.update(image_bgr, cues.uv_px, cues.radius_px, cues.seen)
-        raw = HandPosture(WristPose(R, t), q)
-        smoothed = self.smoother.update(raw, time_s)
-        out = smoothed if self.smoothing else raw
-        self.previous = raw
-        fingers_cam, markers_cam = self.fk(out.wrist.rotation, out.wrist.translation_m, out.angles_rad)
-        return TrackFrame(frame=frame, time_s=time_s, ok=True, posture=out, points_camera_m=fingers_cam,
-                          markers_camera_m=markers_cam, palm_cues_px=cues.palm_uv_px,
-                          tip_cues_px=cues.tip_uv_px, occluded=tuple(occluded), warnings=tuple(warnings),
-                          tip_sigma_m=self._tip_sigmas(fingers_cam[:, 3], along, seen))
+        fingers_cam, _ = self.fk(R, t, q)
+        for k in self.occlusion.visibility_order(fingers_cam[:, 3], seen):
+            if seen[k]:
+                continue
+            res = self.occlusion.infer(k, q[k], R, t, fingers_cam)
+            if res.flexion_step > 0:  # else the prediction is kept: its points are known
+                q[k] = res.q_rad
+                fingers_cam[k] = finger_points_hand(self.model.fingers[k], q[k]) @ R.T + t
+            occluded.append(FINGER_NAMES[k])
+            if not res.hidden:
+                warnings.append(f"{FINGER_NAMES[k]} tip not seen but not hidden by the hand model")
+        return occluded
 
     def _tip_sigmas(self, tips_camera_m: np.ndarray, along_m: np.ndarray, seen: np.ndarray) -> np.ndarray:
         """(5, 2): each tip's standard deviation along its line of sight and across it (m).
