@@ -46,6 +46,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from . import so3
 from .camera import PinholeCamera
 from .errors import TrackingError
 from .kinematics import finger_points_hand
@@ -72,12 +73,6 @@ class PalmPoseSolution:
     residual_px: float
 
 
-def _skew(v: np.ndarray) -> np.ndarray:
-    x, y, z = v[..., 0], v[..., 1], v[..., 2]
-    o = np.zeros_like(x)
-    return np.stack([np.stack([o, -z, y], -1), np.stack([z, o, -x], -1), np.stack([-y, x, o], -1)], -2)
-
-
 def _cross(a, b) -> tuple[float, float, float]:
     return (a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0])
 
@@ -94,10 +89,8 @@ def _align_to_axis(d) -> np.ndarray:
     s = math.hypot(dx, dy)
     if s < 1e-15:
         return np.eye(3) if dz > 0 else np.diag([1.0, -1.0, -1.0])
-    kx, ky = dy / s, -dx / s
-    c1 = 1.0 - dz
-    K = np.array([[0.0, 0.0, ky], [0.0, 0.0, -kx], [-ky, kx, 0.0]])
-    return np.eye(3) + s * K + c1 * (K @ K)
+    K = so3.skew((dy / s, -dx / s, 0.0))
+    return np.eye(3) + s * K + (1.0 - dz) * (K @ K)
 
 
 def orthoperspective_poses(markers_hand_m: np.ndarray, xy_normalized: np.ndarray) -> list[WristPose]:
@@ -230,7 +223,8 @@ def refine_pose(markers_hand_m: np.ndarray, xy_normalized: np.ndarray, rotation:
 
 
 def _rotate(wx: float, wy: float, wz: float, R: list[list[float]]) -> list[list[float]]:
-    """``exp([w]_x) R`` by Rodrigues' formula, on lists."""
+    """``exp([w]_x) R`` by Rodrigues' formula, on lists: the scalar form of :func:`handposture.so3.exp`
+    for the Newton loop above, where plain floats beat NumPy's per-call overhead for one 3-vector."""
     angle = math.sqrt(wx * wx + wy * wy + wz * wz)
     if angle < 1e-300:
         return R
@@ -286,9 +280,8 @@ def palm_pose_solutions(camera: PinholeCamera, markers_hand_m: np.ndarray, palm_
 
 
 def _angle_between(Ra: np.ndarray, Rb: np.ndarray) -> float:
-    """Geodesic angle (radians) between two rotations."""
-    c = (float(np.sum(Ra * Rb)) - 1.0) / 2.0
-    return math.acos(max(-1.0, min(1.0, c)))
+    """Geodesic angle (radians) between two rotations: :func:`handposture.so3.angle` as a float."""
+    return float(so3.angle(Ra, Rb))
 
 
 # ---------------------------------------------------------------------- choosing

@@ -45,6 +45,7 @@ import numpy as np
 import pinocchio as pin
 
 from handposture.camera import PinholeCamera
+from handposture.so3 import skew
 from robots.arm import Arm
 from robots.camera import robot_camera
 from robots.feature_points import FeaturePointSet
@@ -141,8 +142,7 @@ class GripperPointFeatures:
         self._points_tcp_h = np.vstack([pts.T, np.ones(n)])              # (4, n), homogeneous
         C = np.zeros((n, 3, 6))                                          # C_i = [I, -[p_i]x]
         C[:, :, :3] = np.eye(3)
-        for i, p in enumerate(pts):
-            C[i, :, 3:] = -np.array([[0.0, -p[2], p[1]], [p[2], 0.0, -p[0]], [-p[1], p[0], 0.0]])
+        C[:, :, 3:] = -skew(pts)
         self._C = C.reshape(3 * n, 6)
         # E_i = [[1, 0, u_i], [0, 1, v_i]]: its last column is the feature vector itself.
         self._E = np.zeros((n, 2, 3))

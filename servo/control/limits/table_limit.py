@@ -4,15 +4,12 @@ from __future__ import annotations
 
 import numpy as np
 
+from handposture.so3 import skew
+
 from ...errors import ControllerConfigError
 from ..qp.problem import INF
 from ..state import ControlState
 from .limit import Bounds, Limit, check_fraction
-
-
-def skew(p: np.ndarray) -> np.ndarray:
-    """``[p]×`` (3, 3), the matrix of ``v ↦ p × v``."""
-    return np.array([[0.0, -p[2], p[1]], [p[2], 0.0, -p[0]], [-p[1], p[0], 0.0]])
 
 
 class TableLimit(Limit):
