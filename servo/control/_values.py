@@ -1,37 +1,22 @@
-"""Small helpers for value types: read-only arrays and field checks (``__post_init__`` boilerplate)."""
+"""Value-type helpers of the controller on top of :mod:`handposture.values` (whose ``frozen_array``
+and ``check_fields`` the whole project uses): whole-dataclass freezing and a checked positive float."""
 
 from __future__ import annotations
 
-from collections.abc import Callable, Iterable
-from typing import Any
+from collections.abc import Iterable
 
 import numpy as np
 
-
-def frozen(a) -> np.ndarray:
-    """A read-only float copy of ``a`` (``np.array(a, dtype=float)`` with ``write=False``)."""
-    out = np.array(a, dtype=float)
-    out.setflags(write=False)
-    return out
+from handposture.values import frozen_array
 
 
 def freeze_fields(obj, names: Iterable[str]) -> None:
     """Replace each named field of the frozen dataclass ``obj`` that is not ``None`` by a read-only
-    float copy (:func:`frozen`)."""
+    float copy (:func:`handposture.values.frozen_array`)."""
     for name in names:
         value = getattr(obj, name)
         if value is not None:
-            object.__setattr__(obj, name, frozen(value))
-
-
-def check_fields(obj, names: Iterable[str], ok: Callable[[Any], bool], error: type[Exception],
-                 message: str) -> None:
-    """Raise ``error(message.format(name=name, value=value))`` for the first field ``name`` of ``obj``
-    (in the order of ``names``) whose ``value`` fails ``ok`` (the ``__post_init__`` check loop)."""
-    for name in names:
-        value = getattr(obj, name)
-        if not ok(value):
-            raise error(message.format(name=name, value=value))
+            object.__setattr__(obj, name, frozen_array(value))
 
 
 def check_positive(value: float, name: str, error: type[Exception], allow_zero: bool = False) -> float:

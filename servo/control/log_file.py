@@ -20,9 +20,9 @@ from pathlib import Path
 import numpy as np
 
 from handposture.atomic import atomic_path
+from handposture.values import frozen_array
 
 from ..errors import ServoError
-from ._values import frozen
 
 FORMAT = "handservo-servo-log/1"
 
@@ -77,7 +77,7 @@ class ServoPlayback:
         if self.desired_transform_tcp_to_world is not None:
             shapes["desired_transform_tcp_to_world"] = (K, 4, 4)
         for name, shape in shapes.items():
-            a = frozen(getattr(self, name))
+            a = frozen_array(getattr(self, name))
             if a.shape != shape or -1 in shape:
                 raise LogFileError(f"servo log: '{name}' has shape {a.shape}, expected {shape} "
                                    f"(K = {K} steps)")

@@ -11,9 +11,9 @@ import numpy as np
 from handposture.camera import PinholeCamera
 from handposture.render import RenderOptions
 from handposture.track import TrackFrame
+from handposture.values import check_fields
 from robots.scene import Scene
 
-from ..control._values import check_fields
 from ..control.simulation import SimulationLog
 from ..errors import TrialConfigError
 from ..teleop.demonstration import Demonstration, DemonstrationPlan
@@ -92,7 +92,7 @@ class TrialConfig:
         if not self.feature_sets:
             raise TrialConfigError("at least one feature set is needed, e.g. --features 2,3")
         check_fields(self, ("control_rate_hz", "gain", "clearance_m", "max_axis_deg"), lambda v: v > 0,
-                     TrialConfigError, "{name} must be positive, got {value}")
+                     "{name} must be positive, got {value}", TrialConfigError)
         for name in ("object_x_m", "object_y_m", "object_width_m", "object_height_m"):
             lo, hi = getattr(self, name)
             if lo > hi:

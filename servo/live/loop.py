@@ -29,7 +29,9 @@ from dataclasses import dataclass, field
 import cv2
 import numpy as np
 
+from handposture.so3 import angle
 from handposture.track import TrackFrame
+from handposture.values import check_fields
 from robots.inverse_kinematics import solve_tcp_pose
 
 from ..control.limits import TableLimit
@@ -79,10 +81,9 @@ class LiveConfig:
     tracker_delay_s: float = 0.0
 
     def __post_init__(self):
-        for name in ("control_rate_hz", "horizon_s", "hold_after_s", "source_timeout_s", "max_duration_s"):
-            if not 0 < getattr(self, name) < float("inf"):
-                raise ControllerConfigError(f"live config: {name} must be a positive number, "
-                                            f"got {getattr(self, name)}")
+        check_fields(self, ("control_rate_hz", "horizon_s", "hold_after_s", "source_timeout_s",
+                            "max_duration_s"), lambda v: 0 < v < float("inf"),
+                     "live config: {name} must be a positive number, got {value}", ControllerConfigError)
         if not 0 <= self.tracker_delay_s < 10:
             raise ControllerConfigError(f"live config: tracker_delay_s must be in [0, 10), "
                                         f"got {self.tracker_delay_s}")
@@ -258,8 +259,7 @@ def step_log_to_simulation_log(control: ControlThread, origin_s: float) -> Simul
     T, Td = np.asarray(lg.tcp), np.asarray(lg.desired_tcp)
     s, s_star = np.asarray(lg.s_px), np.asarray(lg.s_star_px)
     dp = np.linalg.norm(T[:, :3, 3] - Td[:, :3, 3], axis=1)
-    R_err = np.einsum("kji,kjl->kil", Td[:, :3, :3], T[:, :3, :3])
-    ang = np.degrees(np.arccos(np.clip((np.trace(R_err, axis1=1, axis2=2) - 1.0) / 2.0, -1.0, 1.0)))
+    ang = np.degrees(angle(Td[:, :3, :3], T[:, :3, :3]))
     q = np.asarray(lg.q)
     margin = next((float(lim.margin_px) for lim in getattr(control.controller, "limits", ())
                    if hasattr(lim, "margin_px")), 0.0)

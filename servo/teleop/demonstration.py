@@ -27,8 +27,8 @@ from handposture.kinematics import hand_points_camera, hand_points_hand
 from handposture.model import HandModel
 from handposture.sequences import Sequence, pinch_angles
 from handposture.so3 import slerp
+from handposture.values import check_fields
 
-from ..control._values import check_fields
 from ..errors import DesiredTrajectoryError
 from .desired import min_jerk
 from .grasp import grasp_frame
@@ -55,11 +55,11 @@ class DemonstrationPlan:
     fps: float = 30.0
 
     def __post_init__(self):
-        check_fields(self, ("reach_s", "close_s", "fps"), lambda v: v > 0, DesiredTrajectoryError,
-                     "demonstration plan: {name} must be positive, got {value}")
+        check_fields(self, ("reach_s", "close_s", "fps"), lambda v: v > 0,
+                     "demonstration plan: {name} must be positive, got {value}", DesiredTrajectoryError)
         check_fields(self, ("pause_s", "hold_s", "lift_m", "side_m", "turn_deg", "tilt_deg"),
-                     lambda v: v >= 0, DesiredTrajectoryError,
-                     "demonstration plan: {name} must be zero or positive, got {value}")
+                     lambda v: v >= 0, "demonstration plan: {name} must be zero or positive, got {value}",
+                     DesiredTrajectoryError)
 
     @property
     def duration_s(self) -> float:

@@ -38,8 +38,8 @@ from handposture.model import HandModel
 from handposture.posture import rotation_angle_deg
 from handposture.so3 import slerp
 from handposture.track import TrackFrame
+from handposture.values import frozen_array
 
-from ..control._values import frozen
 from ..errors import DesiredTrajectoryError
 from .grasp import GraspSample, grasp_sample_from_hand, hand_grasp, hold_closing_axis, smooth_hand_grasps
 from .mapping import ServoSetup
@@ -124,7 +124,7 @@ class DesiredTrajectory:
         n = np.shape(self.times_s)[0] if np.ndim(self.times_s) == 1 else -1
         shapes = {"times_s": (n,), "positions_m": (n, 3), "rotations": (n, 3, 3), "apertures_m": (n,)}
         for name, shape in shapes.items():
-            value = frozen(getattr(self, name))
+            value = frozen_array(getattr(self, name))
             if value.shape != shape or n < 1:
                 raise DesiredTrajectoryError(f"{name} must have shape {shape}, got {value.shape}")
             object.__setattr__(self, name, value)

@@ -22,10 +22,10 @@ from pathlib import Path
 import numpy as np
 
 from handposture.camera import PinholeCamera
+from handposture.values import frozen_array
 from robots.camera import look_at
 from robots.errors import RobotCameraError
 
-from ..control._values import frozen
 from ..errors import SetupFileError
 
 
@@ -90,7 +90,7 @@ class ServoSetup:
     def __post_init__(self):
         for name, shape in (("transform_handcam_to_operator", (4, 4)), ("rotation", (3, 3)),
                             ("offset_m", (3,))):
-            value = frozen(getattr(self, name))
+            value = frozen_array(getattr(self, name))
             if value.shape != shape:
                 raise SetupFileError(f"{name} must have shape {shape}, got {value.shape}")
             object.__setattr__(self, name, value)

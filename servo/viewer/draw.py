@@ -12,7 +12,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..control._values import frozen
+from handposture.values import frozen_array
 
 #: Root node of everything the viewer draws.
 ROOT = "handservo"
@@ -93,7 +93,7 @@ class View:
 
     def __post_init__(self):
         for name in ("target_world_m", "eye_offset_m"):
-            a = frozen(getattr(self, name))
+            a = frozen_array(getattr(self, name))
             if a.shape != (3,) or not np.all(np.isfinite(a)):
                 raise ValueError(f"View.{name} must be 3 finite numbers, got {a.tolist()}")
             object.__setattr__(self, name, a)

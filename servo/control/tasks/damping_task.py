@@ -4,8 +4,10 @@ from __future__ import annotations
 
 import numpy as np
 
+from handposture.values import frozen_array
+
 from ...errors import ControllerConfigError
-from .._values import check_positive, frozen
+from .._values import check_positive
 from ..state import ControlState
 from .task import Objective, Task
 
@@ -20,5 +22,6 @@ class DampingTask(Task):
     def compute_qp_objective(self, state: ControlState) -> Objective:
         nq = state.q.size
         if self._objective is None or self._objective.c.size != nq:
-            self._objective = Objective(frozen(2.0 * self.weight * np.eye(nq)), frozen(np.zeros(nq)))
+            self._objective = Objective(frozen_array(2.0 * self.weight * np.eye(nq)),
+                                        frozen_array(np.zeros(nq)))
         return self._objective

@@ -4,8 +4,10 @@ from __future__ import annotations
 
 import numpy as np
 
+from handposture.values import frozen_array
+
 from ...errors import ControllerConfigError
-from .._values import check_positive, frozen
+from .._values import check_positive
 from ..state import ControlState
 from .task import Objective, Task
 
@@ -30,7 +32,7 @@ class PostureTask(Task):
             raise ControllerConfigError("posture task q_ref must be a finite 1-D configuration")
         self.gain = check_positive(gain, "posture task gain", ControllerConfigError, allow_zero=True)
         self.weight = check_positive(weight, "posture task weight", ControllerConfigError)
-        self._H = frozen(2.0 * self.weight * np.eye(self.q_ref.size))
+        self._H = frozen_array(2.0 * self.weight * np.eye(self.q_ref.size))
         self._c = np.zeros(self.q_ref.size)
 
     def compute_error(self, state: ControlState) -> np.ndarray:
