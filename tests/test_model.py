@@ -24,6 +24,17 @@ def _write(tmp_path, text):
     return path
 
 
+def _assert_refused_naming_key(tmp_path, default_text, old, new, key, what):
+    """The default model with ``old`` replaced by ``new`` is refused, the error naming ``key`` and the
+    file, its message matching ``what``."""
+    assert old in default_text
+    path = _write(tmp_path, default_text.replace(old, new, 1))
+    with pytest.raises(ModelFileError, match=what) as info:
+        load_hand_model(path)
+    assert info.value.key == key
+    assert key in str(info.value) and str(path) in str(info.value)
+
+
 @pytest.fixture
 def default_text(spec_dir):
     return (spec_dir / "hand_default.toml").read_text()
@@ -47,12 +58,7 @@ def default_text(spec_dir):
     ],
 )
 def test_bad_model_names_the_key(tmp_path, default_text, old, new, key, what):
-    assert old in default_text
-    path = _write(tmp_path, default_text.replace(old, new, 1))
-    with pytest.raises(ModelFileError, match=what) as info:
-        load_hand_model(path)
-    assert info.value.key == key
-    assert key in str(info.value) and str(path) in str(info.value)
+    _assert_refused_naming_key(tmp_path, default_text, old, new, key, what)
 
 
 def test_missing_finger_and_collinear_markers(tmp_path, default_text):
@@ -103,9 +109,4 @@ def test_not_toml_and_missing_file(tmp_path):
 )
 def test_absurd_hand_values_are_refused(tmp_path, default_text, old, new, key, what):
     """Issue 14: a 900 m finger, `true` as a length and a 100000 degree limit were accepted."""
-    assert old in default_text
-    path = _write(tmp_path, default_text.replace(old, new, 1))
-    with pytest.raises(ModelFileError, match=what) as info:
-        load_hand_model(path)
-    assert info.value.key == key
-    assert key in str(info.value) and str(path) in str(info.value)
+    _assert_refused_naming_key(tmp_path, default_text, old, new, key, what)
