@@ -1,7 +1,9 @@
 """Fixtures. The hand-model spec files are kept in ``tests/data/spec`` (a copy of ``../shared/spec``,
 checked against it when that is present), and when ``../shared/data`` is absent its sample sequences
 are rendered once per session by the project's renderer into a folder of the same layout, so a bare
-clone runs every test."""
+clone runs every test but those marked ``needs_shared(folder)`` (the comparison with ``../shared/spec``
+and the regression test of one shared sample's frames): without ``../shared/<folder>`` these are
+deselected, not skipped, and the report header says so."""
 
 from pathlib import Path
 
@@ -25,6 +27,27 @@ STAND_INS = {
                         (640, 480), 0.0),
     "sample_large_wander": ("wander", 7, "hand_large.toml", {}, 800.0, (640, 480), 0.0),
 }
+
+
+def _needs_absent_shared(item) -> bool:
+    marker = item.get_closest_marker("needs_shared")
+    return marker is not None and not (SHARED / marker.args[0]).is_dir()
+
+
+def pytest_collection_modifyitems(config, items):
+    """Deselect the tests marked ``needs_shared(folder)`` whose ``../shared/<folder>`` is absent."""
+    unrunnable = [item for item in items if _needs_absent_shared(item)]
+    if unrunnable:
+        config.hook.pytest_deselected(items=unrunnable)
+        items[:] = [item for item in items if not _needs_absent_shared(item)]
+
+
+def pytest_report_header(config):
+    absent = [name for name in ("spec", "data") if not (SHARED / name).is_dir()]
+    if absent:
+        folders = ", ".join(str(SHARED / name) for name in absent)
+        return f"no {folders}: the tests that compare with it are deselected"
+    return None
 
 
 @pytest.fixture(scope="session")
@@ -61,9 +84,11 @@ def _render_stand_in(folder: Path, kind, seed, hand, effects, focal, size, k1) -
 
 @pytest.fixture(scope="session")
 def shared_data_dir() -> Path:
-    """``../shared/data`` itself, for the regression tests of a particular sample's frames."""
+    """``../shared/data`` itself, for the regression tests of a particular sample's frames (mark them
+    ``needs_shared``; this fails, rather than skips, if one is not)."""
     if not DATA.is_dir():
-        pytest.skip(f"this test checks a particular frame of {DATA}, which is not present")
+        pytest.fail(f"this test checks a particular frame of {DATA}, which is not present; mark it "
+                    "needs_shared")
     return DATA
 
 

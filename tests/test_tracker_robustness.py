@@ -44,6 +44,7 @@ def test_touching_palm_dots_are_split(model):
         assert err.max() < 0.3
 
 
+@pytest.mark.needs_shared("data")
 def test_no_lock_in_on_the_wrong_first_frame_pose(shared_data_dir):
     """sample_open_close: from the first frame on, the right labelling and mirror solution.
 
