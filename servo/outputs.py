@@ -36,3 +36,32 @@ def check_output_file(path: str | os.PathLike, option: str) -> Path:
     if not folder.is_dir():
         raise OutputPathError(f"{option} {path}: folder {folder} does not exist; create it first")
     return path
+
+
+def check_output_folder(path: str | os.PathLike, option: str) -> Path:
+    """Refuse an output folder path whose parent folder does not exist, or that is a file.
+
+    Parameters
+    ----------
+    path:
+        Where a folder of outputs will be written.
+    option:
+        The option that gave it (``--out`` ...), named in the error.
+
+    Returns
+    -------
+    Path
+        ``path``.
+
+    Raises
+    ------
+    OutputPathError
+        Naming the path, what is wrong and what to do.
+    """
+    path = Path(path)
+    parent = path.parent if str(path.parent) else Path(".")
+    if not parent.is_dir():
+        raise OutputPathError(f"{option} {path}: folder {parent} does not exist; create it first")
+    if path.exists() and not path.is_dir():
+        raise OutputPathError(f"{option} {path}: it exists and is not a folder; choose another name")
+    return path

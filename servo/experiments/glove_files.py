@@ -22,7 +22,7 @@ from handposture.track import TrackWriter
 from handposture.tracker import HandTracker
 from handposture.video import check_output_folder, read_hand_text, write_sequence_folder
 
-from ..errors import GloveSequenceError, OutputPathError
+from ..errors import GloveSequenceError
 from ..outputs import check_output_file
 
 #: The longest sequence ``render`` writes unless told otherwise (--max-frames): 20 minutes at 30 fps.
@@ -93,8 +93,6 @@ def track_to_file(input_path: str, out: str, calib: str | None = None, hand: str
     cue_colors(model, str(hand_path) if hand_path else "<default hand model>")  # names the file
     tracker = HandTracker(model, camera, smoothing=smoothing)
     frames = open_frames(src, fps, camera.image_size)
-    if not Path(out).parent.exists() and str(Path(out).parent):
-        raise OutputPathError(f"--out {out}: folder {Path(out).parent} does not exist; create it first")
     ok = 0
     n = 0
     with TrackWriter(out, model) as writer:

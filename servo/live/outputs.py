@@ -19,6 +19,7 @@ from handposture.track import TrackWriter
 
 from ..errors import OutputPathError
 from ..experiments.report import json_safe
+from ..outputs import check_output_folder
 from .loop import LiveResult
 
 TRACK_NAME = "track.jsonl"
@@ -35,12 +36,7 @@ def check_out_folder(out: str | os.PathLike) -> Path:
         The parent folder is missing, ``out`` is a file, or a non-empty folder that is not a
         previous live output (no ``summary.json``).
     """
-    out = Path(out)
-    parent = out.parent if str(out.parent) else Path(".")
-    if not parent.is_dir():
-        raise OutputPathError(f"--out {out}: folder {parent} does not exist; create it first")
-    if out.exists() and not out.is_dir():
-        raise OutputPathError(f"--out {out}: it exists and is not a folder; choose another name")
+    out = check_output_folder(out, "--out")
     if out.is_dir() and any(out.iterdir()) and not (out / SUMMARY_NAME).is_file():
         raise OutputPathError(f"--out {out}: the folder is not empty and holds no earlier live run; "
                               "choose another folder")
