@@ -128,3 +128,16 @@ def test_reading_stops_after_too_many_undecodable_frames_and_says_so(data_dir, t
     items = list(source)
     assert source.stopped_early and "no frame could be decoded from frame" in source.stopped_early
     assert source.undecodable == 4 and [f.index for f in items] == list(range(len(items)))
+
+
+def test_a_render_output_folder_is_tracked_as_it_is(tmp_path, capsys):
+    """``handservo track OUT`` on ``handservo render OUT``: its frames/ with its calibration and hand,
+    the same track as naming frames/ and the files one by one."""
+    out = tmp_path / "seq"
+    assert main(["render", "--kind", "pinch", "--frames", "6", str(out)]) == 0
+    assert main(["track", str(out), "--out", str(tmp_path / "a.jsonl")]) == 0
+    assert main(["track", str(out / "frames"), "--calib", str(out / "calibration.yaml"), "--hand",
+                 str(out / "hand.toml"), "--out", str(tmp_path / "b.jsonl")]) == 0
+    a = (tmp_path / "a.jsonl").read_text()
+    assert a == (tmp_path / "b.jsonl").read_text() and len(a.splitlines()) == 6
+    assert "6 of 6 frames tracked" in capsys.readouterr().out

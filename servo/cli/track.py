@@ -13,7 +13,9 @@ from ..experiments.glove_files import track_to_file
 
 def register(sub) -> None:
     p = sub.add_parser("track", help="track the gloved hand in a video/image folder into a posture track")
-    p.add_argument("input", metavar="VIDEO_OR_FOLDER", help="video file or folder of PNG/JPEG frames")
+    p.add_argument("input", metavar="VIDEO_OR_FOLDER",
+                   help="video file, folder of PNG/JPEG frames, or a sequence folder (handservo render's "
+                        "output, a sample: its frames/ or glove.mp4, with its calibration and hand)")
     p.add_argument("--calib", default=None,
                    help="camera calibration YAML (default: calibration.yaml beside/inside the input)")
     p.add_argument("--hand", default=None,

@@ -68,6 +68,22 @@ def _beside(input_path: Path, name: str) -> Path | None:
     return None
 
 
+_IMAGE_SUFFIXES = (".png", ".jpg", ".jpeg")
+
+
+def sequence_frames(src: Path) -> Path:
+    """The frames of ``src``: ``src`` itself, unless it is a sequence folder (as ``handservo render``
+    writes it, or a shared sample) with no images of its own, whose ``frames/`` (else ``glove.mp4``)
+    is taken; its ``calibration.yaml`` and ``hand.toml`` are found inside it all the same."""
+    if not src.is_dir() or any(p.suffix.lower() in _IMAGE_SUFFIXES for p in src.iterdir()):
+        return src
+    if (src / "frames").is_dir():
+        return src / "frames"
+    if (src / "glove.mp4").is_file():
+        return src / "glove.mp4"
+    return src
+
+
 def track_to_file(input_path: str, out: str, calib: str | None = None, hand: str | None = None,
                   fps: float | None = None, smoothing: bool = True, progress: bool = True) -> dict:
     """Track ``input_path`` into ``out``.
@@ -92,7 +108,7 @@ def track_to_file(input_path: str, out: str, calib: str | None = None, hand: str
     model = load_hand_model(hand_path)
     cue_colors(model, str(hand_path) if hand_path else "<default hand model>")  # names the file
     tracker = HandTracker(model, camera, smoothing=smoothing)
-    frames = open_frames(src, fps, camera.image_size)
+    frames = open_frames(sequence_frames(src), fps, camera.image_size)
     ok = 0
     n = 0
     with TrackWriter(out, model) as writer:
