@@ -149,7 +149,7 @@ def run(quick: bool = False, progress=None) -> dict:
 
 
 def table(results: dict) -> str:
-    from .bench import format_rows
+    from .runner import format_rows
 
     cols = [("ok%", "ok_rate_palm_visible", 100, ".1f"), ("run", "wrong_branch_longest_run", 1, ".0f"),
             ("rot°", "wrist_rot_deg_median", 1, ".2f"), ("t mm", "wrist_trans_mm_median", 1, ".1f"),
