@@ -280,15 +280,19 @@ def white_pieces(hsv: np.ndarray, labels: np.ndarray, stats: np.ndarray, centroi
         seed_v = min(colors.white_seed_value, float(val[comp].min()))
         big = expected * 4.0 if expected is not None else 0.02 * frame_size[0] * frame_size[1]
         if area > big:
-            # A bright background the dot touches: keep only the dot-sized cores brighter
-            # than it (centroids of the brightest part; coarser than a whole dot's).
-            out.extend(bright_cores(vals, x, y, seed_v, peak, expected))
+            # A bright background the dot touches: the dots its outline's arcs against the glove
+            # show (whatever their brightness), else the dot-sized cores brighter than the
+            # background (centroids of the brightest part; coarser than a whole dot's).
+            out.extend(arc_dots(comp, val, x, y, radius, expected, colors.dark_value)
+                       or bright_cores(vals, x, y, seed_v, peak, expected))
             continue
         cores = _distinct_cores(vals, seed_v, peak, area)
         if cores is None:
-            # One dot merged with a bright background it touches (on the hand's silhouette):
-            # its brighter core, if there is one of a dot's size; else the whole component.
-            found = bright_cores(vals, x, y, seed_v, peak, expected) if expected else []
+            # One dot merged with a bright background it touches (on the hand's silhouette): the
+            # dot its outline's arcs against the glove show, or its brighter core of a dot's
+            # size; else the whole component.
+            found = (arc_dots(comp, val, x, y, radius, expected, colors.dark_value)
+                     or bright_cores(vals, x, y, seed_v, peak, expected)) if expected else []
             out.extend(found or [(centroids[j], float(area), w, h, box)])
             continue
         out.extend(_voronoi_pieces(comp, cores, x, y, box))
@@ -348,6 +352,64 @@ def bright_cores(vals: np.ndarray, x: int, y: int, seed_v: float, peak: float,
         if found:
             return found
     return []
+
+
+def arc_dots(comp: np.ndarray, value: np.ndarray, x: int, y: int, radius: float, expected: float | None,
+             dark_value: float) -> list[tuple]:
+    """Dots of a white component found by the arcs of its outline that border the dark glove.
+
+    A dot on the hand's silhouette, against a background as bright as itself (an over-exposed
+    wall: both saturated), merges with it along a front no brightness threshold or opening cuts.
+    Its outline against the glove is still an arc of a circle of the dot's radius ``r``: each
+    outline point ``p`` whose outside neighbour (2 px along the outward normal ``n``, from the
+    blurred mask's gradient) is glove-dark votes for a centre ``p - r n``; votes are gathered on a
+    pixel grid (smoothed by one pixel), and a peak that at least 35 % of a full circle's outline
+    supports (points within 1.5 px of radius ``r`` from it) is a dot, its centre then fitted to
+    those points (Kasa) and kept when the fitted radius is within 0.75-1.3 ``r``. Straight runs (the
+    silhouette's edge) spread their votes along a line and make no peak.
+    """
+    if expected is None or not (math.isfinite(radius) and radius >= 2.0):
+        return []
+    from .tip_circle import fit_circle
+
+    h, w = comp.shape
+    mask = comp.astype(np.uint8)
+    contours, _ = cv2.findContours(mask, cv2.RETR_EXTERNAL, cv2.CHAIN_APPROX_NONE)
+    if not contours:
+        return []
+    pts = np.concatenate([c.reshape(-1, 2) for c in contours]).astype(float)
+    soft = cv2.GaussianBlur(mask.astype(np.float32), (0, 0), 1.5)
+    gx, gy = cv2.Sobel(soft, cv2.CV_32F, 1, 0), cv2.Sobel(soft, cv2.CV_32F, 0, 1)
+    iu, iv = pts[:, 0].astype(int), pts[:, 1].astype(int)
+    g = np.stack([gx[iv, iu], gy[iv, iu]], axis=1).astype(float)
+    norm = np.linalg.norm(g, axis=1)
+    ok = norm > 1e-6
+    n_out = -g[ok] / norm[ok, None]
+    pts = pts[ok]
+    probe = np.round(pts + 2.0 * n_out).astype(int)
+    inside = (probe[:, 0] >= 0) & (probe[:, 0] < w) & (probe[:, 1] >= 0) & (probe[:, 1] < h)
+    dark = np.zeros(len(pts), bool)
+    dark[inside] = value[probe[inside, 1], probe[inside, 0]] <= dark_value
+    pts, n_out = pts[dark], n_out[dark]
+    need = 0.35 * 2 * math.pi * radius
+    found = []
+    while len(pts) >= need and len(found) < 3:
+        votes = np.zeros((h, w), np.float32)
+        centres = np.round(pts - radius * n_out).astype(int)
+        keep = (centres[:, 0] >= 0) & (centres[:, 0] < w) & (centres[:, 1] >= 0) & (centres[:, 1] < h)
+        np.add.at(votes, (centres[keep, 1], centres[keep, 0]), 1.0)
+        votes = cv2.GaussianBlur(votes, (0, 0), 1.0)
+        _, _, _, (cu, cv) = cv2.minMaxLoc(votes)
+        support = np.abs(np.hypot(pts[:, 0] - cu, pts[:, 1] - cv) - radius) <= 1.5
+        if support.sum() < need:
+            break
+        fit = fit_circle(pts[support])
+        if fit is not None and 0.75 * radius <= fit[1] <= 1.3 * radius:
+            (fu, fv), fr = fit
+            found.append((np.array([fu + x, fv + y]), float(math.pi * fr * fr), int(2 * fr), int(2 * fr),
+                          (x + int(fu - fr), y + int(fv - fr), int(2 * fr) + 1, int(2 * fr) + 1)))
+        pts, n_out = pts[~support], n_out[~support]
+    return found
 
 
 # ---------------------------------------------------------------------- sub-pixel dot centres
