@@ -25,8 +25,8 @@ Every connected blob in a search window is scored (``score`` in 0..1, the produc
 and the best blob above :data:`MIN_SCORE` is the cue, its centroid the sub-pixel position (pixel
 centres at integer coordinates, as in :mod:`handposture.camera`) and its score the confidence.
 
-Two palm dots touching in the image make one white component: :func:`white_pieces` splits it at its
-brightness maxima (:func:`bright_cores` for a dot merged with a bright background).
+Two palm dots touching in the image make one white component, and a dot on the silhouette merges with
+a bright background: :mod:`handposture.white_dots` splits such components into the dots they hold.
 """
 
 from __future__ import annotations
@@ -38,6 +38,7 @@ import cv2
 import numpy as np
 
 from .color_model import CueColors
+from .white_dots import arc_dots, bright_cores, components, white_pieces  # noqa: F401 (re-exported)
 
 #: Blobs scoring below this are rejected.
 MIN_SCORE = 0.15
@@ -68,19 +69,6 @@ class Blob:
 def all_finite(a) -> bool:
     """``numpy.all(numpy.isfinite(a))`` for a few numbers, without the NumPy call overhead."""
     return all(map(math.isfinite, np.asarray(a, float).ravel().tolist()))
-
-
-def components(mask: np.ndarray, connectivity: int):
-    """``cv2.connectedComponentsWithStats`` with 16-bit labels whenever they cannot overflow.
-
-    Same components, stats and centroids; 16-bit labels take OpenCV's sequential path, 2-3 times
-    faster on the tracker's small windows. The most components a ``h x w`` mask can hold is
-    ``ceil(h/2) ceil(w/2)`` (8-connectivity) or ``ceil(h w / 2)`` (4-connectivity, a checkerboard).
-    """
-    h, w = mask.shape[:2]
-    most = ((h + 1) // 2) * ((w + 1) // 2) if connectivity == 8 else (h * w + 1) // 2
-    ltype = cv2.CV_16U if most + 1 <= 65535 else cv2.CV_32S
-    return cv2.connectedComponentsWithStats(mask, connectivity=connectivity, ltype=ltype)
 
 
 # ---------------------------------------------------------------------- masks
@@ -246,170 +234,6 @@ def ring_darkness(hsv: np.ndarray, box: tuple[int, int, int, int], colors: CueCo
     # Fraction of dark ring pixels (the mean of a boolean array); clipped on plain floats.
     dark = np.count_nonzero(ring <= 0.5 * (colors.white_seed_value + colors.glove_value))
     return min(max((dark / ring.size - 0.3) / 0.5, 0.0), 1.0)
-
-
-# ---------------------------------------------------------------------- touching dots
-def white_pieces(hsv: np.ndarray, labels: np.ndarray, stats: np.ndarray, centroids: np.ndarray,
-                 radius: float, colors: CueColors, frame_size: tuple[int, int]) -> list[tuple]:
-    """White components, each split into the dots it holds: ``(uv_local, area, w, h, box)``.
-
-    Seen obliquely, two palm dots can touch in the image and make one component. Such a
-    component has more than one brightness maximum (each dot is a shaded sphere, brightest
-    near its centre): thresholds rising from the seed level to ``peak`` are tried until the
-    component breaks into several cores of comparable size, far enough apart to be distinct
-    dots (at least 0.6 of the distance ``2 sqrt(A / (n pi))`` of ``n`` touching disks of total
-    area ``A``); the component's pixels are then shared among the cores by nearest core
-    (Voronoi), so each dot gets its own centroid. ``box`` is the whole component's box (the
-    dark ring a dot sits in surrounds the touching pair, not each dot).
-    """
-    out = []
-    for j in range(1, stats.shape[0]):
-        x, y, w, h, area = (int(v) for v in stats[j, :5])
-        box = (x, y, w, h)
-        if area < 3:
-            continue
-        expected = np.pi * radius * radius if np.isfinite(radius) and radius > 0 else None
-        if area < 16 or (expected is not None and area < 1.5 * expected):
-            out.append((centroids[j], float(area), w, h, box))
-            continue
-        comp = labels[y:y + h, x:x + w] == j
-        val = hsv[y:y + h, x:x + w, 2]
-        vals = np.where(comp, val, 0)
-        peak = float(vals.max())
-        # Seeds found by contrast may be darker than the scene's seed level.
-        seed_v = min(colors.white_seed_value, float(val[comp].min()))
-        big = expected * 4.0 if expected is not None else 0.02 * frame_size[0] * frame_size[1]
-        if area > big:
-            # A bright background the dot touches: the dots its outline's arcs against the glove
-            # show (whatever their brightness), else the dot-sized cores brighter than the
-            # background (centroids of the brightest part; coarser than a whole dot's).
-            out.extend(arc_dots(comp, val, x, y, radius, expected, colors.dark_value)
-                       or bright_cores(vals, x, y, seed_v, peak, expected))
-            continue
-        cores = _distinct_cores(vals, seed_v, peak, area)
-        if cores is None:
-            # One dot merged with a bright background it touches (on the hand's silhouette): the
-            # dot its outline's arcs against the glove show, or its brighter core of a dot's
-            # size; else the whole component.
-            found = (arc_dots(comp, val, x, y, radius, expected, colors.dark_value)
-                     or bright_cores(vals, x, y, seed_v, peak, expected)) if expected else []
-            out.extend(found or [(centroids[j], float(area), w, h, box)])
-            continue
-        out.extend(_voronoi_pieces(comp, cores, x, y, box))
-    return out
-
-
-def _distinct_cores(vals: np.ndarray, seed_v: float, peak: float, area: int) -> np.ndarray | None:
-    """Centroids (n, 2) of the first set of comparable, distinct bright cores of a component at a
-    rising threshold (see :func:`white_pieces`), or None when it does not break up."""
-    for frac in (0.25, 0.45, 0.6, 0.7, 0.8, 0.87):
-        thr = seed_v + frac * (peak - seed_v)
-        m = (vals > thr).astype(np.uint8)
-        nc, _, cs, cc = components(m, 4)
-        if nc <= 2:
-            continue
-        a = cs[1:, cv2.CC_STAT_AREA]
-        big = np.nonzero((a >= 3) & (a >= 0.2 * a.max()))[0]
-        if big.size < 2:
-            continue
-        c = cc[1 + big]
-        d = np.linalg.norm(c[:, None] - c[None], axis=-1)
-        sep = 2.0 * np.sqrt(area / (np.pi * big.size))
-        if np.min(d[np.triu_indices(big.size, 1)]) >= 0.6 * sep:
-            return c
-    return None
-
-
-def _voronoi_pieces(comp: np.ndarray, cores: np.ndarray, x: int, y: int, box: tuple) -> list[tuple]:
-    """The pixels of a component (boolean ``comp`` at ``(x, y)``) shared among ``cores`` by nearest
-    core: one piece ``(uv_local, area, w, h, box)`` per core that gets any."""
-    out = []
-    ys, xs = np.nonzero(comp)
-    d2 = (xs[:, None] - cores[None, :, 0]) ** 2 + (ys[:, None] - cores[None, :, 1]) ** 2
-    own = np.argmin(d2, axis=1)
-    for k in range(len(cores)):
-        sel = own == k
-        if not np.any(sel):
-            continue
-        px, py = xs[sel], ys[sel]
-        out.append((np.array([x + px.mean(), y + py.mean()]), float(sel.sum()),
-                    int(px.max() - px.min() + 1), int(py.max() - py.min() + 1), box))
-    return out
-
-
-def bright_cores(vals: np.ndarray, x: int, y: int, seed_v: float, peak: float,
-                 expected: float | None) -> list[tuple]:
-    """Dot-sized cores of a large bright region, at the lowest level that isolates some."""
-    largest = 2.5 * expected if expected is not None else 400.0
-    for frac in (0.45, 0.6, 0.7, 0.8, 0.87):
-        m = (vals > seed_v + frac * (peak - seed_v)).astype(np.uint8)
-        nc, _, cs, cc = components(m, 4)
-        found = []
-        for k in range(1, nc):
-            cx, cy, cw, ch, ca = (int(v) for v in cs[k, :5])
-            if ca >= 4 and ca <= largest and ca >= 0.5 * np.pi * (max(cw, ch) / 2.0) ** 2:
-                found.append((cc[k] + [x, y], float(ca), cw, ch, (x + cx, y + cy, cw, ch)))
-        if found:
-            return found
-    return []
-
-
-def arc_dots(comp: np.ndarray, value: np.ndarray, x: int, y: int, radius: float, expected: float | None,
-             dark_value: float) -> list[tuple]:
-    """Dots of a white component found by the arcs of its outline that border the dark glove.
-
-    A dot on the hand's silhouette, against a background as bright as itself (an over-exposed
-    wall: both saturated), merges with it along a front no brightness threshold or opening cuts.
-    Its outline against the glove is still an arc of a circle of the dot's radius ``r``: each
-    outline point ``p`` whose outside neighbour (2 px along the outward normal ``n``, from the
-    blurred mask's gradient) is glove-dark votes for a centre ``p - r n``; votes are gathered on a
-    pixel grid (smoothed by one pixel), and a peak that at least 35 % of a full circle's outline
-    supports (points within 1.5 px of radius ``r`` from it) is a dot, its centre then fitted to
-    those points (Kasa) and kept when the fitted radius is within 0.75-1.3 ``r``. Straight runs (the
-    silhouette's edge) spread their votes along a line and make no peak.
-    """
-    if expected is None or not (math.isfinite(radius) and radius >= 2.0):
-        return []
-    from .tip_circle import fit_circle
-
-    h, w = comp.shape
-    mask = comp.astype(np.uint8)
-    contours, _ = cv2.findContours(mask, cv2.RETR_EXTERNAL, cv2.CHAIN_APPROX_NONE)
-    if not contours:
-        return []
-    pts = np.concatenate([c.reshape(-1, 2) for c in contours]).astype(float)
-    soft = cv2.GaussianBlur(mask.astype(np.float32), (0, 0), 1.5)
-    gx, gy = cv2.Sobel(soft, cv2.CV_32F, 1, 0), cv2.Sobel(soft, cv2.CV_32F, 0, 1)
-    iu, iv = pts[:, 0].astype(int), pts[:, 1].astype(int)
-    g = np.stack([gx[iv, iu], gy[iv, iu]], axis=1).astype(float)
-    norm = np.linalg.norm(g, axis=1)
-    ok = norm > 1e-6
-    n_out = -g[ok] / norm[ok, None]
-    pts = pts[ok]
-    probe = np.round(pts + 2.0 * n_out).astype(int)
-    inside = (probe[:, 0] >= 0) & (probe[:, 0] < w) & (probe[:, 1] >= 0) & (probe[:, 1] < h)
-    dark = np.zeros(len(pts), bool)
-    dark[inside] = value[probe[inside, 1], probe[inside, 0]] <= dark_value
-    pts, n_out = pts[dark], n_out[dark]
-    need = 0.35 * 2 * math.pi * radius
-    found = []
-    while len(pts) >= need and len(found) < 3:
-        votes = np.zeros((h, w), np.float32)
-        centres = np.round(pts - radius * n_out).astype(int)
-        keep = (centres[:, 0] >= 0) & (centres[:, 0] < w) & (centres[:, 1] >= 0) & (centres[:, 1] < h)
-        np.add.at(votes, (centres[keep, 1], centres[keep, 0]), 1.0)
-        votes = cv2.GaussianBlur(votes, (0, 0), 1.0)
-        _, _, _, (cu, cv) = cv2.minMaxLoc(votes)
-        support = np.abs(np.hypot(pts[:, 0] - cu, pts[:, 1] - cv) - radius) <= 1.5
-        if support.sum() < need:
-            break
-        fit = fit_circle(pts[support])
-        if fit is not None and 0.75 * radius <= fit[1] <= 1.3 * radius:
-            (fu, fv), fr = fit
-            found.append((np.array([fu + x, fv + y]), float(math.pi * fr * fr), int(2 * fr), int(2 * fr),
-                          (x + int(fu - fr), y + int(fv - fr), int(2 * fr) + 1, int(2 * fr) + 1)))
-        pts, n_out = pts[~support], n_out[~support]
-    return found
 
 
 # ---------------------------------------------------------------------- sub-pixel dot centres
