@@ -6,7 +6,7 @@ from types import SimpleNamespace
 
 import numpy as np
 
-from servo.experiments.grasp_judgement import WRONG_POSE_IMAGE_PX, WRONG_POSE_MM, wrong_pose_events
+from servo.experiments.grasp_judgement import WRONG_POSE_DEG, WRONG_POSE_IMAGE_PX, wrong_pose_events
 
 
 def _log(image_px, position_mm, orientation_deg):
@@ -18,17 +18,18 @@ def _log(image_px, position_mm, orientation_deg):
                            orientation_error_deg=np.asarray(orientation_deg, float))
 
 
-def test_runs_of_small_image_error_far_from_the_pose_are_counted():
+def test_runs_of_small_image_error_turned_from_the_pose_are_counted():
     img = [1, 1, 1, 10, 1, 1, 1, 1]
-    pos = [5, 50, 50, 50, 50, 5, 5, 5]
-    rot = [0, 0, 0, 0, 0, 0, 30, 0]
-    # Steps 1, 2 (far, image matches), 3 (image off: not counted), 4 (far again), 6 (rotation off).
-    assert wrong_pose_events(_log(img, pos, rot)) == (3, 4)
+    pos = [5, 50, 5, 5, 5, 5, 5, 5]
+    rot = [0, 0, 30, 30, 30, 0, 30, 0]
+    # Step 1 (a position offset only: not counted), 2 (turned, image matches), 3 (image off: not
+    # counted), 4 (turned again), 6 (turned).
+    assert wrong_pose_events(_log(img, pos, rot)) == (3, 3)
 
 
 def test_thresholds_and_a_log_without_desired_poses():
-    just = _log([WRONG_POSE_IMAGE_PX], [WRONG_POSE_MM + 0.1], [0.0])
+    just = _log([WRONG_POSE_IMAGE_PX], [0.0], [WRONG_POSE_DEG + 0.1])
     assert wrong_pose_events(just) == (1, 1)
-    assert wrong_pose_events(_log([WRONG_POSE_IMAGE_PX + 0.01], [100.0], [0.0])) == (0, 0)
-    assert wrong_pose_events(_log([0.0], [WRONG_POSE_MM], [0.0])) == (0, 0)
+    assert wrong_pose_events(_log([WRONG_POSE_IMAGE_PX + 0.01], [0.0], [90.0])) == (0, 0)
+    assert wrong_pose_events(_log([0.0], [100.0], [WRONG_POSE_DEG])) == (0, 0)
     assert wrong_pose_events(SimpleNamespace(desired_transform_tcp_to_world=None)) == (0, 0)

@@ -131,9 +131,8 @@ def table_penetration(log: SimulationLog, guard: TableLimit) -> tuple[int, float
 
 
 #: A step is on a wrong pose when the image matches the desired one this well (RMS over the points,
-#: pixels) while the gripper is this far from the desired pose (millimetres or degrees).
+#: pixels) while the gripper is turned this far from the desired orientation (degrees).
 WRONG_POSE_IMAGE_PX = 3.0
-WRONG_POSE_MM = 20.0
 WRONG_POSE_DEG = 10.0
 
 
@@ -141,16 +140,17 @@ def wrong_pose_events(log: SimulationLog) -> tuple[int, int]:
     """``(events, steps)`` on another pose than the desired one with nearly the same image.
 
     A step counts when the features' RMS error is at most :data:`WRONG_POSE_IMAGE_PX` while the TCP is
-    more than :data:`WRONG_POSE_MM` or :data:`WRONG_POSE_DEG` from the desired pose (the three points'
-    perspective ambiguity: up to four poses project them alike); an event is a run of such steps.
-    Without desired poses in the log, ``(0, 0)``.
+    turned more than :data:`WRONG_POSE_DEG` from the desired orientation: the three points'
+    perspective ambiguity (up to four poses, turned apart, project them alike) or the two points' free
+    rotation about their line. A position offset alone is not counted: along the robot camera's line
+    of sight a small point set's image barely changes (a depth the table limit holds the gripper
+    above shows as 15-25 mm at under 1 px). An event is a run of such steps. Without desired poses in
+    the log, ``(0, 0)``.
     """
     if log.desired_transform_tcp_to_world is None:
         return 0, 0
     e = np.asarray(log.feature_error_px, float)
     rms = np.sqrt(np.mean(np.sum(e.reshape(len(e), -1, 2) ** 2, axis=-1), axis=1))
-    off = (1000 * np.asarray(log.position_error_m) > WRONG_POSE_MM) | (np.asarray(log.orientation_error_deg)
-                                                                       > WRONG_POSE_DEG)
-    wrong = (rms <= WRONG_POSE_IMAGE_PX) & off
+    wrong = (rms <= WRONG_POSE_IMAGE_PX) & (np.asarray(log.orientation_error_deg) > WRONG_POSE_DEG)
     starts = wrong & ~np.concatenate([[False], wrong[:-1]])
     return int(np.count_nonzero(starts)), int(np.count_nonzero(wrong))
