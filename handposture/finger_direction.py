@@ -43,32 +43,43 @@ MAX_DARK_FRACTION = 0.5
 SIGMA_RAD = 0.12
 
 
+#: The ring's unit offsets (RING_SAMPLES,), computed once; their extremes (exactly +-1, at 0, pi/2,
+#: pi, 3pi/2) bound a ring of any positive radius.
+_RING_ANGLES = np.arange(RING_SAMPLES) * (2 * math.pi / RING_SAMPLES)
+_RING_COS, _RING_SIN = np.cos(_RING_ANGLES), np.sin(_RING_ANGLES)
+_COS_MIN, _COS_MAX = float(_RING_COS.min()), float(_RING_COS.max())
+_SIN_MIN, _SIN_MAX = float(_RING_SIN.min()), float(_RING_SIN.max())
+
+
 def _ring_dark(value: np.ndarray, centre: np.ndarray, radius: float,
                dark_value: float) -> np.ndarray | None:
-    """Dark flags (RING_SAMPLES,) of the ring, or None when it leaves the image."""
+    """Dark flags (RING_SAMPLES,) of the ring (``radius > 0``), or None when it leaves the image."""
     h, w = value.shape[:2]
-    ang = np.arange(RING_SAMPLES) * (2 * math.pi / RING_SAMPLES)
-    x = centre[0] + radius * np.cos(ang)
-    y = centre[1] + radius * np.sin(ang)
-    if x.min() < 0 or y.min() < 0 or x.max() > w - 1 or y.max() > h - 1:
+    cx, cy = float(centre[0]), float(centre[1])
+    # The ring's extremes without a reduction: c + r * cos is monotone in cos for r > 0.
+    if (cx + radius * _COS_MIN < 0 or cy + radius * _SIN_MIN < 0 or cx + radius * _COS_MAX > w - 1
+            or cy + radius * _SIN_MAX > h - 1):
         return None
+    x = cx + radius * _RING_COS
+    y = cy + radius * _RING_SIN
     samples = cv2.remap(value, x.astype(np.float32)[None], y.astype(np.float32)[None], cv2.INTER_LINEAR)
     return samples[0] <= dark_value
 
 
 def _single_arc(dark: np.ndarray) -> tuple[float, int] | None:
     """``(centre angle, length in samples)`` of the only run of dark samples of a circular ring."""
-    if dark.all() or not dark.any():
+    flags = dark.tobytes()  # one byte (0 or 1) a sample: the runs found by bytes' search
+    count = flags.count(1)
+    if count == 0 or count == len(flags):
         return None
-    start = int(np.argmin(dark))  # a light sample: runs do not wrap across it
-    d = np.roll(dark, -start)
-    edges = np.flatnonzero(np.diff(np.concatenate([[0], d.astype(int), [0]])))
-    runs = list(zip(edges[::2], edges[1::2], strict=True))
-    if len(runs) != 1:
+    start = flags.index(0)  # a light sample: runs do not wrap across it
+    d = flags[start:] + flags[:start]
+    a = d.index(1)
+    b = a + count
+    if d.count(0, a, b):  # the dark samples are not one run
         return None
-    a, b = runs[0]
     mid = (start + (a + b - 1) / 2.0) % RING_SAMPLES
-    return mid * 2 * math.pi / RING_SAMPLES, int(b - a)
+    return mid * 2 * math.pi / RING_SAMPLES, b - a
 
 
 def attachment_direction(value: np.ndarray, centre_uv: np.ndarray, tip_radius_px: float,
@@ -84,8 +95,8 @@ def attachment_direction(value: np.ndarray, centre_uv: np.ndarray, tip_radius_px
     angles = []
     for k in RING_RADII:
         rho = k * tip_radius_px
-        dark = _ring_dark(value, np.asarray(centre_uv, float), rho, dark_value)
-        if dark is None or dark.mean() > MAX_DARK_FRACTION:
+        dark = _ring_dark(value, centre_uv, rho, dark_value)
+        if dark is None or np.count_nonzero(dark) / len(dark) > MAX_DARK_FRACTION:
             return None
         arc = _single_arc(dark)
         if arc is None:
