@@ -116,12 +116,12 @@ def thumb_ik(finger: FingerModel, tip_hand_m: np.ndarray, q_hint_rad: np.ndarray
     lo, hi = finger.lower_rad, finger.upper_rad
     q_all, valid = thumb_ik_solutions(finger, pf)  # (n, 8, 3), (n, 8)
     n = pf.shape[0]
-    err = np.linalg.norm(_thumb_tips(finger, q_all) - pf[:, None, :], axis=-1)
+    err = _row_norm(_thumb_tips(finger, q_all) - pf[:, None, :])
     valid &= err <= 1e-6
     excess = _excess(q_all, lo, hi)
     inside = valid & np.all(excess <= 1e-6, axis=-1)
     hint = np.broadcast_to(np.asarray(q_hint_rad, dtype=float), shape + (3,)).reshape(n, 3)
-    dist_hint = np.linalg.norm(q_all - hint[:, None, :], axis=-1)
+    dist_hint = _row_norm(q_all - hint[:, None, :])
     score = np.where(inside, dist_hint, np.inf)
     best = np.argmin(score, axis=1)
     rows = np.arange(n)
@@ -136,7 +136,7 @@ def thumb_ik(finger: FingerModel, tip_hand_m: np.ndarray, q_hint_rad: np.ndarray
     if project_unreachable and np.any(~reachable):
         sub = ~reachable
         q[sub] = _thumb_project_nearest(finger, pf[sub], q[sub], refine_iterations)
-    distance = np.linalg.norm(_thumb_tips(finger, q) - pf, axis=-1)
+    distance = _row_norm(_thumb_tips(finger, q) - pf)
     reachable &= distance <= REACH_TOL_M
     distance = np.where(reachable, 0.0, distance)
     return IKResult(q.reshape(shape + (3,)), reachable.reshape(shape), distance.reshape(shape),
@@ -157,7 +157,16 @@ def _thumb_tips(finger: FingerModel, q: np.ndarray) -> np.ndarray:
     x, y, z = d0 + a3 * np.cos(q1), a3 * np.sin(q1), -b3
     q0 = q[..., 0]
     c, s = np.cos(q0), np.sin(q0)
-    return np.stack([c * x + s * z, y, -s * x + c * z], axis=-1)
+    out = np.empty(np.shape(x) + (3,))
+    out[..., 0] = c * x + s * z
+    out[..., 1] = y
+    out[..., 2] = -s * x + c * z
+    return out
+
+
+def _row_norm(v: np.ndarray) -> np.ndarray:
+    """``np.linalg.norm(v, axis=-1)`` of real ``v``, the same operations without its dispatch."""
+    return np.sqrt(np.add.reduce(v * v, axis=-1))
 
 
 _EYE = np.eye(3)
@@ -171,11 +180,12 @@ def _thumb_polish(finger: FingerModel, p: np.ndarray, q: np.ndarray, iterations:
     for _ in range(iterations):
         tips = _thumb_tips(finger, q[None] + offsets)
         r = tips[0] - p
-        J = np.stack([(tips[1 + k] - tips[4 + k]) / (2 * h) for k in range(3)], axis=-1)
+        # J[..., i, k] = d tip_i / d q_k, laid out (contiguous) as before for the same matmul paths.
+        J = np.ascontiguousarray(np.moveaxis((tips[1:4] - tips[4:7]) / (2 * h), 0, -1))
         JT = np.swapaxes(J, -1, -2)
         step = -np.linalg.solve(JT @ J + 1e-12 * _EYE, (JT @ r[..., None]))[..., 0]
         q_new = q + step
-        better = np.linalg.norm(_thumb_tips(finger, q_new) - p, axis=-1) < np.linalg.norm(r, axis=-1)
+        better = _row_norm(_thumb_tips(finger, q_new) - p) < _row_norm(r)
         q = np.where(better[..., None], q_new, q)
     return q
 
@@ -193,7 +203,7 @@ def _thumb_project_nearest(finger: FingerModel, p: np.ndarray, q: np.ndarray, it
     h = 1e-6
     offsets = np.concatenate([[np.zeros(3)], h * _EYE])[:, None, :]
     tips = _thumb_tips(finger, q[None] + offsets)  # (4, n, 3): pose, then +h along q0, q1, q2
-    dist = np.linalg.norm(tips[0] - p, axis=-1)
+    dist = _row_norm(tips[0] - p)
     for _ in range(iterations):
         tip = tips[0]
         r = tip - p
@@ -205,7 +215,7 @@ def _thumb_project_nearest(finger: FingerModel, p: np.ndarray, q: np.ndarray, it
         step = -np.linalg.solve(H, np.einsum("nij,ni->nj", Jf, r)[..., None])[..., 0]
         q_new = np.minimum(np.maximum(q + step, lo), hi)
         tips_new = _thumb_tips(finger, q_new[None] + offsets)
-        dist_new = np.linalg.norm(tips_new[0] - p, axis=-1)
+        dist_new = _row_norm(tips_new[0] - p)
         better = dist_new < dist
         q = np.where(better[:, None], q_new, q)
         if not np.any(better):
