@@ -138,6 +138,10 @@ def _free_outline(pts: np.ndarray, unit: np.ndarray, comp: np.ndarray, value: np
     for step in PROBE_STEPS_PX:
         probe = np.round(pts + step * unit).astype(int)
         inside = (probe[:, 0] >= 0) & (probe[:, 0] < w) & (probe[:, 1] >= 0) & (probe[:, 1] < h)
+        if inside.all():  # the usual case: no subset to gather and scatter
+            pu, pv = probe[:, 0], probe[:, 1]
+            free &= (value[pv, pu] > dark_value) & (comp[pv, pu] == 0)
+            continue
         ok = inside.copy()
         pu, pv = probe[inside, 0], probe[inside, 1]
         ok[inside] = (value[pv, pu] > dark_value) & (comp[pv, pu] == 0)
@@ -173,7 +177,7 @@ def unoccluded_circle(mask: np.ndarray, value: np.ndarray, dark_value: float,
         return None
     comp, pts = outline
     out = pts - centroid
-    norm = np.linalg.norm(out, axis=1, keepdims=True)
+    norm = np.sqrt(np.add.reduce(out * out, axis=1, keepdims=True))  # np.linalg.norm's operations
     unit = out / np.maximum(norm, 1e-9)
     free = _away_from_occlusion(_free_outline(pts, unit, comp, value, dark_value), OCCLUSION_MARGIN_PTS)
     keep = pts[free]
@@ -189,7 +193,8 @@ def unoccluded_circle(mask: np.ndarray, value: np.ndarray, dark_value: float,
         radius += 0.5
     if not 0.8 * blob_radius <= radius <= 2.0 * blob_radius + 1.0:
         return None
-    if np.linalg.norm(centre - centroid) > radius:
+    off = centre - centroid
+    if math.sqrt(off.dot(off)) > radius:  # np.linalg.norm of a vector: sqrt(x . x)
         return None
     if arc_span_deg(keep, centre) < MIN_ARC_DEG:
         return None
