@@ -26,6 +26,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
+from functools import cached_property
 
 import cv2
 import numpy as np
@@ -132,23 +133,25 @@ class PinholeCamera:
                     "recalibrate, or fix the signs of the coefficients", key="distortion_coefficients")
 
     # ------------------------------------------------------------------ properties
-    @property
+    # The intrinsics and the distortion flag are read per point set on every frame: computed once
+    # (the arrays are read-only), as cached properties (they bypass the frozen __setattr__).
+    @cached_property
     def fx(self) -> float:
         return float(self.camera_matrix[0, 0])
 
-    @property
+    @cached_property
     def fy(self) -> float:
         return float(self.camera_matrix[1, 1])
 
-    @property
+    @cached_property
     def cx(self) -> float:
         return float(self.camera_matrix[0, 2])
 
-    @property
+    @cached_property
     def cy(self) -> float:
         return float(self.camera_matrix[1, 2])
 
-    @property
+    @cached_property
     def skew(self) -> float:
         return float(self.camera_matrix[0, 1])
 
@@ -157,7 +160,7 @@ class PinholeCamera:
         """``(width_px, height_px)``, the order OpenCV uses."""
         return (self.width_px, self.height_px)
 
-    @property
+    @cached_property
     def has_distortion(self) -> bool:
         return bool(np.any(self.distortion != 0.0))
 
