@@ -133,21 +133,22 @@ class CueDetector:
                            (self.width, self.height))
         if not blobs:
             return None
-        return self._tip_centre(hsv, self._tip_mask(hsv, k, loose=True), blobs[0], (u0, v0))
+        return self._tip_centre(hsv, k, blobs[0], (u0, v0))
 
-    def _tip_centre(self, hsv: np.ndarray, mask: np.ndarray, blob: Blob,
-                    origin: tuple[int, int]) -> Blob:
+    def _tip_centre(self, hsv: np.ndarray, k: int, blob: Blob, origin: tuple[int, int]) -> Blob:
         """The blob with its centre moved to the disk fitted to its unoccluded outline
-        (:func:`handposture.tip_circle.unoccluded_circle`) in the loose colour ``mask``, when the
+        (:func:`handposture.tip_circle.unoccluded_circle`) in tip ``k``'s loose colour mask, when the
         outline allows a fit and the blob covers less than :data:`WHOLE_DISK_FRACTION` of that disk
-        (a partly hidden tip, whose centroid is pulled away from the centre)."""
+        (a partly hidden tip, whose centroid is pulled away from the centre). The mask is a per-pixel
+        test: it is made for the patch around the blob only, not the whole window."""
         r = math.sqrt(blob.area / math.pi)
         half = int(math.ceil(2.2 * r)) + 3
         lu, lv = float(blob.uv[0]) - origin[0], float(blob.uv[1]) - origin[1]
         x0, y0 = max(0, int(lu) - half), max(0, int(lv) - half)
-        x1, y1 = min(mask.shape[1], int(lu) + half + 1), min(mask.shape[0], int(lv) + half + 1)
+        x1, y1 = min(hsv.shape[1], int(lu) + half + 1), min(hsv.shape[0], int(lv) + half + 1)
         patch = hsv[y0:y1, x0:x1]
-        fit = unoccluded_circle(np.ascontiguousarray(mask[y0:y1, x0:x1]), np.ascontiguousarray(patch[..., 2]),
+        mask = self._tip_mask(patch, k, loose=True)
+        fit = unoccluded_circle(np.ascontiguousarray(mask), np.ascontiguousarray(patch[..., 2]),
                                 self.colors.dark_value, np.array([lu - x0, lv - y0]), r,
                                 saturation=np.ascontiguousarray(patch[..., 1]))
         if fit is None or blob.area >= WHOLE_DISK_FRACTION * math.pi * fit[1] ** 2:
