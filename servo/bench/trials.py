@@ -8,7 +8,10 @@ the same run. Target of the issue: at least 2 end-to-end trials per second per c
 
 Success: :data:`SUCCESS_SEEDS` seeds (100; 20 with ``quick``) with the 2-, 3- and 4-point feature sets,
 with the tracker in the loop and again with perfect tracking (the demonstration's truth), each rate
-with its 95 % Wilson interval, and the joint-limit, field-of-view and table violations over all of them.
+with its 95 % Wilson interval, and the joint-limit, field-of-view and table violations over all of them;
+and both again with the low-weight pull to the desired pose in the controller
+(:class:`servo.control.tasks.PoseTask`), with the trials that had a wrong-pose event
+(:func:`servo.experiments.grasp_judgement.wrong_pose_events`).
 """
 
 from __future__ import annotations
@@ -34,22 +37,29 @@ def _sweep(seeds, config, workers):
 #: Seeds of the success measurement (a block of their own, apart from the speed seeds).
 SUCCESS_SEEDS = range(2000, 2100)
 
+#: The trial variants of the success table: vision, and the low-weight pose task (the wrong-pose guard)
+#: in the controller or not.
+VARIANTS = (("tracker", False), ("truth", False), ("tracker", True), ("truth", True))
+
 
 def _success(quick: bool, progress) -> dict:
     """Success and violations per vision mode and feature set (module docstring)."""
     seeds = list(SUCCESS_SEEDS)[: 20 if quick else None]
     out = {"seeds": [seeds[0], seeds[-1]]}
-    for vision in ("tracker", "truth"):
+    for vision, pose in VARIANTS:
+        name = vision + ("+pose" if pose else "")
         if progress:
-            progress(f"bench trials: success over {len(seeds)} seeds, vision {vision}")
-        config = TrialConfig(feature_sets=("2", "3", "4"), vision=vision)
+            progress(f"bench trials: success over {len(seeds)} seeds, {name}")
+        config = TrialConfig(feature_sets=("2", "3", "4"), vision=vision, pose_task=pose)
         with trial_executor(2) as executor:
             results = run_trials(seeds, config, executor=executor)
         summary = summarize(results)
-        out[vision] = {fs: {"success_rate": s["success_rate"], "ci95": s["success_rate_ci95"],
+        out[name] = {fs: {"success_rate": s["success_rate"], "ci95": s["success_rate_ci95"],
                             "failed": s["failed"], "joint_limit_violations": s["joint_limit_violations"],
                             "fov_violations": s["fov_violations"],
                             "table_penetration_steps": s["table_penetration_steps"],
+                            "wrong_pose_events": s["wrong_pose_events"],
+                            "wrong_pose_trials": s["wrong_pose_trials"],
                             "axis_error_deg_median": s["axis_error_deg_median"],
                             "unsuccessful_by_criterion": s["unsuccessful_by_criterion"]}
                        for fs, s in summary.items()}
@@ -100,14 +110,16 @@ def table(results: dict) -> str:
     if success:
         a, b = success["seeds"]
         lines.append(f"grasp success, seeds {a}-{b} (target: 3 and 4 points >= 95 %, Wilson lower bound "
-                     ">= 90 %; perfect tracking 100 %; no violations)")
-        lines.append(f"{'vision':>8} {'points':>6} {'success':>8} {'95% CI':>14} {'axis°':>6} {'joint':>6} "
-                     f"{'fov':>5} {'table':>6}  failed criteria")
-        for vision in ("tracker", "truth"):
+                     ">= 90 %; perfect tracking 100 %; no violations; wrong: trials with a wrong-pose "
+                     "event; +pose: with the pose task)")
+        lines.append(f"{'vision':>13} {'points':>6} {'success':>8} {'95% CI':>14} {'axis°':>6} {'joint':>6} "
+                     f"{'fov':>5} {'table':>6} {'wrong':>6}  failed criteria")
+        for vision in [v for v in success if v != "seeds"]:
             for fs, r in success[vision].items():
                 lo, hi = r["ci95"]
                 kinds = "; ".join(f"{n} x {k}" for k, n in list(r["unsuccessful_by_criterion"].items())[:2])
-                lines.append(f"{vision:>8} {fs:>6} {r['success_rate']:>8.0%} {f'[{lo:.0%}, {hi:.0%}]':>14} "
+                lines.append(f"{vision:>13} {fs:>6} {r['success_rate']:>8.0%} {f'[{lo:.0%}, {hi:.0%}]':>14} "
                              f"{r['axis_error_deg_median']:>6.1f} {r['joint_limit_violations']:>6} "
-                             f"{r['fov_violations']:>5} {r['table_penetration_steps']:>6}  {kinds}")
+                             f"{r['fov_violations']:>5} {r['table_penetration_steps']:>6} "
+                             f"{r.get('wrong_pose_trials', 0):>6}  {kinds}")
     return "\n".join(lines)
