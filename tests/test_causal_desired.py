@@ -58,3 +58,26 @@ def test_a_wrong_first_axis_is_outweighed_by_the_next_frames():
     assert angle == pytest.approx(math.degrees(math.atan(math.exp(-1 / 30 / est.setup.axis_smoothing_s))),
                                   abs=1e-9)
     assert 40 < angle < 45
+
+
+def test_relative_mapping_ties_the_first_sample_to_the_anchor_and_keeps_the_motion():
+    """With an anchor, the first sample lands on it; a later sample's displacement (robot world) is the
+    absolute mapping's, and its turn since the first is applied to the anchor: ``R_i R_k^T R_a``."""
+    import pinocchio as pin
+
+    from servo.teleop.grasp import GraspSample
+
+    A = np.eye(4)
+    A[:3, :3] = pin.exp3(np.array([0.1, -0.2, 0.3]))
+    A[:3, 3] = [0.4, 0.1, 0.3]
+    est = CausalDesiredGrasp(load_hand_model(), load_setup(None), (0.0, 0.08), anchor=A)
+    rng = np.random.default_rng(7)
+    z0, z1 = (GraspSample(rng.normal(0, 0.1, 3), pin.exp3(rng.normal(0, 0.5, 3)), 0.05) for _ in range(2))
+    first, later = est.clutched(z0), est.clutched(z1)
+    np.testing.assert_allclose(first.position_m, A[:3, 3], atol=1e-12)
+    np.testing.assert_allclose(first.rotation, A[:3, :3], atol=1e-12)
+    np.testing.assert_allclose(later.position_m - first.position_m, z1.position_m - z0.position_m, atol=1e-12)
+    np.testing.assert_allclose(later.rotation, z1.rotation @ z0.rotation.T @ A[:3, :3], atol=1e-12)
+    # A turn of the hand since the first sample turns the gripper by the same rotation, in the world.
+    np.testing.assert_allclose(later.rotation @ first.rotation.T, z1.rotation @ z0.rotation.T, atol=1e-12)
+    assert CausalDesiredGrasp(load_hand_model(), load_setup(None), (0.0, 0.08)).clutched(z1) is z1

@@ -150,3 +150,15 @@ def test_camera_that_does_not_open_is_one_line_exit_2(sample):
     lines = proc.stderr.strip().splitlines()
     assert len(lines) == 1 and "camera 97 does not open" in lines[0], proc.stderr
     assert "Traceback" not in proc.stderr
+
+
+def test_a_recording_from_any_glove_camera_drives_the_arm_through_the_clutch(data_dir, tmp_path, capsys):
+    """By default the live loop ties the first tracked hand pose to the arm's rest TCP pose (as
+    ``handservo servo`` does): a sample recorded with another camera runs; a bad anchor is one line."""
+    video = data_dir / "sample_pinch" / "glove.mp4"
+    out = tmp_path / "live"
+    assert main(["live", str(video), "--out", str(out)]) == 0
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["ok_frames"] > 0 and summary["control_steps"] > 0
+    assert main(["live", str(video), "--anchor", "1,2", "--out", str(tmp_path / "bad")]) == 2
+    assert "--anchor" in capsys.readouterr().err

@@ -45,7 +45,7 @@ def _render(seed: int, config: TrialConfig, folder: Path):
 
 def _live(folder: Path, config: TrialConfig, delay_s: float = 0.0):
     session = LiveSession(_arm(config.robot), _scene(config.robot), "3", _model(), _setup(config.setup_path),
-                          config.glove_camera, tracker_delay_s=delay_s)
+                          config.glove_camera, tracker_delay_s=delay_s, mapping="absolute")
     return session.run(session.open(folder, realtime=True), HandTracker(_model(), config.glove_camera))
 
 

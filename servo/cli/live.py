@@ -1,5 +1,7 @@
-"""``handservo live [--camera N | VIDEO_OR_FOLDER] [--realtime] [--features 2|3|4] [--setup FILE] [--out DIR]
-[--view]``: the arm follows the glove in real time (:mod:`servo.live`).
+"""``handservo live [--camera N | VIDEO_OR_FOLDER] [--realtime] [--features 2|3|4]
+[--mapping relative|absolute] [--anchor X,Y,Z] [--setup FILE] [--out DIR] [--view]``: the arm follows
+the glove in real time (:mod:`servo.live`), by default through the clutch of :mod:`servo.teleop.clutch`
+(as ``handservo servo``), so that a camera anywhere, or any recording, drives the arm from its rest pose.
 
 Ctrl-C (or SIGTERM, or the video's end, or a source silent for ``--timeout`` s) stops the arm and
 writes the posture track, the servo log and a summary to ``--out``, atomically.
@@ -22,6 +24,12 @@ def register(sub) -> None:
                    help="play a file at its frame rate, as a camera delivers it (default: as fast as taken)")
     p.add_argument("--features", default="3", help="gripper point set: 2, 3 or 4 (default 3)")
     p.add_argument("--setup", default=None, metavar="FILE", help="master-slave setup TOML")
+    p.add_argument("--mapping", default="relative", choices=("relative", "absolute"),
+                   help="relative (default): the first tracked hand pose is tied to the anchor and only the "
+                        "hand's motion drives the gripper (a clutch); absolute: the setup's fixed mapping")
+    p.add_argument("--anchor", default=None, metavar="X,Y,Z",
+                   help="relative mapping: where the first hand pose puts the TCP, metres in the robot's "
+                        "world (default: the arm's rest TCP pose)")
     p.add_argument("--calib", default=None, metavar="FILE",
                    help="glove camera calibration (default: calibration.yaml beside/inside the input)")
     p.add_argument("--hand", default=None, metavar="FILE",
@@ -75,6 +83,7 @@ def run(args) -> int:
 
     from ..live.outputs import check_out_folder
     from ..live.session import LiveSession
+    from ..teleop.clutch import anchor_pose
     from ..teleop.mapping import load_setup
 
     source, calib, hand = _source(args)
@@ -83,10 +92,12 @@ def run(args) -> int:
     model = load_hand_model(hand)
     arm = load_arm(args.robot)
     point_set = arm.point_set(args.features).name
+    anchor = anchor_pose(arm, args.anchor) if args.mapping == "relative" else None
     session = LiveSession(arm=arm, scene=default_scene(args.robot), point_set=point_set, model=model,
                           setup=load_setup(args.setup), camera=camera, solver=args.solver,
                           rate_hz=args.rate, timeout_s=args.timeout,
-                          tracker_delay_s=args.tracker_delay_ms / 1000.0)
+                          tracker_delay_s=args.tracker_delay_ms / 1000.0, mapping=args.mapping,
+                          anchor=anchor)
     capture = session.open(source, realtime=args.realtime, fps=args.fps)
     tracker = HandTracker(model, camera)
     say = lambda message: print(f"live: {message}", file=sys.stderr, flush=True)  # noqa: E731

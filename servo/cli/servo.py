@@ -17,7 +17,7 @@ from ..errors import UsageError
 from ..experiments.report import json_safe, plot_errors_over_time, plot_image_trajectories
 from ..experiments.trial_config import TrialConfig
 from ..experiments.trials import log_figures, servo_desired
-from ..teleop.clutch import clutched
+from ..teleop.clutch import anchor_pose, clutched
 from ..teleop.desired import MAX_MEDIAN_FRAME_INTERVAL_S, MAX_TRACK_DURATION_S, desired_from_track
 from ..teleop.mapping import load_setup
 
@@ -73,7 +73,7 @@ def run(args) -> int:
     desired = desired_from_track(frames, model, setup, aperture_range, hand_camera,
                                  check_timing=not args.allow_long_track)
     if args.mapping == "relative":
-        desired = clutched(desired, _anchor(arm, args.anchor))
+        desired = clutched(desired, anchor_pose(arm, args.anchor))
     config = TrialConfig(robot=args.robot, feature_sets=(point_set,), solver=args.solver,
                          controller=args.controller, **_camera_imperfections(args))
     out = Path(args.out)
@@ -96,21 +96,6 @@ def _camera_imperfections(args) -> dict:
             raise UsageError(f"{flag} {value!r}: expected a number from {lo:g} to {hi:g}")
         out[key] = float(value)
     return out
-
-
-def _anchor(arm, text: str | None):
-    """The clutch anchor: the rest TCP pose, moved to ``X,Y,Z`` when given."""
-    T = arm.tcp_pose(arm.q_rest).copy()
-    if text is None:
-        return T
-    try:
-        xyz = [float(v) for v in text.split(",")]
-    except ValueError:
-        xyz = []
-    if len(xyz) != 3 or not all(map(math.isfinite, xyz)):
-        raise UsageError(f"--anchor {text!r}: expected three finite numbers X,Y,Z in metres")
-    T[:3, 3] = xyz
-    return T
 
 
 def _servo_into(out: Path, args, frames, desired, arm, scene, point_set: str, config: TrialConfig):

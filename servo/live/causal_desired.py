@@ -49,6 +49,7 @@ from handposture.camera import PinholeCamera
 from handposture.model import HandModel
 from handposture.track import TrackFrame
 
+from ..teleop.clutch import clutch_pose
 from ..teleop.grasp import GraspSample, HandGrasp, grasp_sample_from_hand, hand_grasp
 from ..teleop.mapping import ServoSetup
 
@@ -133,14 +134,20 @@ class CausalDesiredGrasp:
         The gripper's ``(min, max)`` aperture.
     hand_camera:
         The glove camera; its ``camera_pose`` (if any) places it, else the setup's default pose.
+    anchor:
+        With a TCP pose (4, 4), the relative (clutched) mapping of :mod:`servo.teleop.clutch`: the
+        first usable frame's grasp is tied to it and only the hand's motion since is applied
+        (:func:`servo.teleop.clutch.clutch_pose` on each sample); None: the setup's absolute mapping.
     """
 
     def __init__(self, model: HandModel, setup: ServoSetup, aperture_range_m: tuple[float, float],
-                 hand_camera: PinholeCamera | None = None):
+                 hand_camera: PinholeCamera | None = None, anchor: np.ndarray | None = None):
         self.model = model
         self.setup = setup
         self.aperture_range_m = (float(aperture_range_m[0]), float(aperture_range_m[1]))
         self.mapping = setup.transform_handcam_to_robot(hand_camera)
+        self.anchor = None if anchor is None else np.array(anchor, dtype=float)
+        self._engaged: tuple[np.ndarray, np.ndarray] | None = None  # the clutch's (p_k, R_k)
         self.state: DesiredState | None = None
         self._short: tuple[np.ndarray, float] | None = None  # weighted sums of (point, gap), weights
         self._long: tuple[np.ndarray, float] | None = None   # the same of the gap, over tau_axis
@@ -184,8 +191,18 @@ class CausalDesiredGrasp:
         g = hand_grasp(frame)
         if g is None:
             return None
-        return grasp_sample_from_hand(self._smooth_hand(g, t_s), self.model, self.setup, self.mapping,
-                                      self.aperture_range_m)
+        return self.clutched(grasp_sample_from_hand(self._smooth_hand(g, t_s), self.model, self.setup,
+                                                    self.mapping, self.aperture_range_m))
+
+    def clutched(self, z: GraspSample | None) -> GraspSample | None:
+        """``z`` through the relative mapping when there is an anchor (the clutch engages on the first
+        sample it is given), else ``z`` itself."""
+        if z is None or self.anchor is None:
+            return z
+        if self._engaged is None:
+            self._engaged = (z.position_m.copy(), z.rotation.copy())
+        p, R = clutch_pose(z.position_m, z.rotation, *self._engaged, self.anchor)
+        return GraspSample(p, R, z.aperture_m)
 
     def update(self, frame: TrackFrame, t_s: float) -> DesiredState | None:
         """Take one tracked frame of capture time ``t_s``; returns the new state (None before the first

@@ -17,6 +17,8 @@ from __future__ import annotations
 import os
 from dataclasses import dataclass
 
+import numpy as np
+
 from handposture.camera import PinholeCamera
 from handposture.model import HandModel
 from robots.arm import Arm
@@ -25,6 +27,8 @@ from robots.scene import Scene
 from ..control.controller import QPController
 from ..control.features import GripperPointFeatures
 from ..control.tasks import PoseTask
+from ..errors import ControllerConfigError
+from ..teleop.clutch import anchor_pose
 from ..teleop.mapping import ServoSetup
 from .causal_desired import CausalDesiredGrasp
 from .loop import LiveConfig, LiveResult, run_live
@@ -53,8 +57,15 @@ class LiveSession:
     robot: RobotInterface | None = None
     table_limit: bool = True
     pose_task: bool = True
+    #: ``"relative"`` (a clutch on ``anchor``, default the arm's rest TCP pose: any recording or
+    #: camera place works) or ``"absolute"`` (the setup's fixed mapping, as the trials use it).
+    mapping: str = "relative"
+    anchor: np.ndarray | None = None
 
     def __post_init__(self):
+        if self.mapping not in ("relative", "absolute"):
+            raise ControllerConfigError(f"live mapping must be 'relative' or 'absolute', "
+                                        f"got {self.mapping!r}")
         self.config = LiveConfig(control_rate_hz=self.rate_hz, source_timeout_s=self.timeout_s,
                                  tracker_delay_s=self.tracker_delay_s)
         if self.robot is None:
@@ -85,8 +96,11 @@ class LiveSession:
 
     def estimator(self) -> CausalDesiredGrasp:
         gripper = self.arm.gripper
+        anchor = None
+        if self.mapping == "relative":
+            anchor = anchor_pose(self.arm) if self.anchor is None else self.anchor
         return CausalDesiredGrasp(self.model, self.setup, (gripper.aperture_min_m, gripper.aperture_max_m),
-                                  self.camera)
+                                  self.camera, anchor)
 
     def run(self, capture: LatestFrame, tracker, progress=None, vis=None, on_frame=None) -> LiveResult:
         """Run the loop (:func:`servo.live.loop.run_live`); with ``vis`` a live meshcat view too."""

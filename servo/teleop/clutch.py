@@ -17,6 +17,8 @@ from wherever the glove camera stood: only its motion has to fit the robot's wor
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
 from ..errors import DesiredTrajectoryError
@@ -38,3 +40,36 @@ def clutched(desired: DesiredTrajectory, transform_anchor_to_world: np.ndarray) 
     positions = A[:3, 3] + (desired.positions_m - p_k)
     rotations = np.einsum("nij,kj,kl->nil", desired.rotations, R_k, A[:3, :3])
     return DesiredTrajectory(desired.times_s, positions, rotations, desired.apertures_m, desired.sources)
+
+
+def clutch_pose(position_m: np.ndarray, rotation: np.ndarray, engaged_position_m: np.ndarray,
+                engaged_rotation: np.ndarray, transform_anchor_to_world: np.ndarray
+                ) -> tuple[np.ndarray, np.ndarray]:
+    """One pose ``(p_i, R_i)`` clutched (module docstring) on the anchor, the clutch engaged at
+    ``(p_k, R_k)``: ``(a + (p_i - p_k), R_i R_k^T R_a)``; the live loop's counterpart of
+    :func:`clutched`, applied to each sample as it comes."""
+    A = np.asarray(transform_anchor_to_world, dtype=float)
+    return (A[:3, 3] + (np.asarray(position_m, float) - engaged_position_m),
+            np.asarray(rotation, float) @ np.asarray(engaged_rotation, float).T @ A[:3, :3])
+
+
+def anchor_pose(arm, xyz_text: str | None = None, option: str = "--anchor") -> np.ndarray:
+    """The clutch anchor: the arm's rest TCP pose (4, 4), moved to ``"X,Y,Z"`` (metres, robot world)
+    when given.
+
+    Raises
+    ------
+    DesiredTrajectoryError
+        ``xyz_text`` is not three finite numbers (the error names ``option``).
+    """
+    T = arm.tcp_pose(arm.q_rest).copy()
+    if xyz_text is None:
+        return T
+    try:
+        xyz = [float(v) for v in xyz_text.split(",")]
+    except ValueError:
+        xyz = []
+    if len(xyz) != 3 or not all(map(math.isfinite, xyz)):
+        raise DesiredTrajectoryError(f"{option} {xyz_text!r}: expected three finite numbers X,Y,Z in metres")
+    T[:3, 3] = xyz
+    return T
