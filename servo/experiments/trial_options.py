@@ -9,7 +9,7 @@ from robots.arm import load_arm
 
 from ..control.qp import make_backend
 from ..errors import TrialConfigError
-from ..teleop.mapping import load_setup
+from ..teleop.mapping import check_hand_camera_range, load_setup
 from .executors import WORKER_TIMEOUT_S
 from .trial_config import VISION_MODES, TrialConfig
 
@@ -64,6 +64,6 @@ def trial_config(args: argparse.Namespace) -> TrialConfig:
     arm = load_arm(cfg.robot)
     for fs in features:
         arm.point_set(fs)
-    load_setup(cfg.setup_path)
+    check_hand_camera_range(load_setup(cfg.setup_path), cfg.glove_camera)
     make_backend(cfg.solver)
     return cfg

@@ -157,12 +157,24 @@ def with_random_imperfections(seed: int, config: TrialConfig) -> TrialConfig:
                    **{k: float(rng.uniform(lo, hi)) for k, (lo, hi) in IMPERFECTION_RANGES.items()})
 
 
+def trial_glove_camera(seed: int, config: TrialConfig, setup) -> PinholeCamera:
+    """The glove camera of trial ``seed``: ``config.glove_camera``, placed (its ``camera_pose``) at a
+    pose drawn within the setup's stated range (:meth:`servo.teleop.mapping.ServoSetup.hand_camera_pose`,
+    a generator of its own so that the other draws of the trial stay as they were); without a range,
+    ``config.glove_camera`` itself."""
+    if setup.hand_camera_position_range_m == 0 and setup.hand_camera_aim_range_deg == 0:
+        return config.glove_camera
+    pose = setup.hand_camera_pose(np.random.default_rng([int(seed), 20261215]))
+    return replace(config.glove_camera, transform_camera_to_world=pose)
+
+
 def run_trial_record(seed: int, config: TrialConfig) -> list[TrialRecord]:
     """Run trial ``seed`` for every feature set of ``config``, keeping everything (:class:`TrialRecord`)."""
     if config.random_imperfections:
         config = with_random_imperfections(seed, config)
     model, arm, scene = _model(), _arm(config.robot), _scene(config.robot)
     setup = _setup(config.setup_path)
+    config = replace(config, glove_camera=trial_glove_camera(seed, config, setup))
     rng, obj, G, open_aperture = trial_grasp(seed, config)
     centre = tuple(float(v) for v in obj.center_m)
     gripper = arm.gripper

@@ -12,6 +12,7 @@ with offset ``o`` (metres), scale ``s`` and rotation ``R``.
 
 from __future__ import annotations
 
+import itertools
 import math
 import os
 import tomllib
@@ -21,6 +22,7 @@ from pathlib import Path
 
 import numpy as np
 
+from handposture import so3
 from handposture.camera import PinholeCamera
 from handposture.values import frozen_array
 from robots.camera import look_at
@@ -73,6 +75,12 @@ class ServoSetup:
     axis_smoothing_s:
         Standard deviation (seconds) of the longer average of the closing axis' direction
         (:func:`servo.teleop.desired.smooth_hand_grasps`); at most ``hand_smoothing_s`` for none.
+    hand_camera_target_m:
+        Where the operator shows the grasp, operator's world (the default pose looks at it).
+    hand_camera_position_range_m, hand_camera_aim_range_deg:
+        The range the glove camera may stand in (:meth:`hand_camera_pose`): each coordinate of its
+        position within ``±`` the first of the default, its view turned by up to the second about an
+        axis across it; 0 and 0: always the default pose.
     """
 
     transform_handcam_to_operator: np.ndarray
@@ -86,6 +94,9 @@ class ServoSetup:
     hand_smoothing_s: float = 0.0
     axis_min_gap_m: float = 0.0
     axis_smoothing_s: float = 0.0
+    hand_camera_target_m: np.ndarray | None = None
+    hand_camera_position_range_m: float = 0.0
+    hand_camera_aim_range_deg: float = 0.0
 
     def __post_init__(self):
         for name, shape in (("transform_handcam_to_operator", (4, 4)), ("rotation", (3, 3)),
@@ -94,6 +105,36 @@ class ServoSetup:
             if value.shape != shape:
                 raise SetupFileError(f"{name} must have shape {shape}, got {value.shape}")
             object.__setattr__(self, name, value)
+        if self.hand_camera_target_m is not None:
+            object.__setattr__(self, "hand_camera_target_m", frozen_array(self.hand_camera_target_m))
+
+    def hand_camera_pose(self, rng: np.random.Generator | None = None) -> np.ndarray:
+        """The glove camera's pose in the operator's world (4, 4): the default, or with ``rng`` one
+        drawn within the stated range: the centre moved by ``U(-r, r)`` per coordinate and the axes
+        turned, ``R' = R exp([a u]_x)``, by ``a ~ U(0, aim)`` about a random unit axis ``u`` across
+        the view (in the camera's x-y plane)."""
+        T = np.array(self.transform_handcam_to_operator, dtype=float)
+        r, aim = self.hand_camera_position_range_m, math.radians(self.hand_camera_aim_range_deg)
+        if rng is None or (r == 0 and aim == 0):
+            return T
+        T[:3, 3] += rng.uniform(-r, r, 3)
+        phi = rng.uniform(0.0, 2 * math.pi)
+        T[:3, :3] = T[:3, :3] @ so3.exp(rng.uniform(0.0, aim) * np.array([math.cos(phi), math.sin(phi), 0.0]))
+        return T
+
+    def hand_camera_extremes(self) -> list[np.ndarray]:
+        """The range's extreme poses (4, 4): every corner of the position box with the view turned by
+        the largest angle about the camera's x and y axes (both signs), and the default pose."""
+        T0 = np.array(self.transform_handcam_to_operator, dtype=float)
+        r, aim = self.hand_camera_position_range_m, math.radians(self.hand_camera_aim_range_deg)
+        out = [T0]
+        for corner in itertools.product((-r, r), repeat=3):
+            for w in ((aim, 0.0, 0.0), (-aim, 0.0, 0.0), (0.0, aim, 0.0), (0.0, -aim, 0.0)):
+                T = T0.copy()
+                T[:3, 3] += corner
+                T[:3, :3] = T0[:3, :3] @ so3.exp(np.array(w))
+                out.append(T)
+        return out
 
     def transform_operator_to_robot(self) -> np.ndarray:
         """The mapping as a 4x4 matrix ``[[s R, o], [0, 1]]`` (a similarity when ``s != 1``)."""
@@ -112,6 +153,34 @@ class ServoSetup:
                     else self.transform_handcam_to_operator)
         M = self.transform_operator_to_robot() @ cam_pose
         return M, self.rotation @ cam_pose[:3, :3]
+
+
+def check_hand_camera_range(setup: ServoSetup, camera: PinholeCamera, margin_frac: float = 0.1) -> None:
+    """Refuse a glove-camera range that can put the shown grasp out of the camera's view.
+
+    At every extreme pose of the range (:meth:`ServoSetup.hand_camera_extremes`) the grasp target
+    must lie in front of the camera and project at least ``margin_frac`` of the image's width and
+    height inside its border.
+
+    Raises
+    ------
+    SetupFileError
+        Naming the range and where the target lands.
+    """
+    if setup.hand_camera_target_m is None:
+        return
+    target = np.append(np.asarray(setup.hand_camera_target_m, float), 1.0)
+    mu, mv = margin_frac * camera.width_px, margin_frac * camera.height_px
+    for T in setup.hand_camera_extremes():
+        p = np.linalg.inv(T) @ target
+        uv = camera.project(p[None, :3])[0] if p[2] > 0 else None
+        w, h = camera.width_px, camera.height_px
+        if uv is None or not (mu <= uv[0] <= w - 1 - mu and mv <= uv[1] <= h - 1 - mv):
+            where = "behind the camera" if uv is None else f"at ({uv[0]:.0f}, {uv[1]:.0f}) px"
+            raise SetupFileError(
+                f"the glove-camera range (position_range_m = {setup.hand_camera_position_range_m:g}, "
+                f"aim_range_deg = {setup.hand_camera_aim_range_deg:g}) can put the shown grasp out of the "
+                f"{w}x{h} view (it lands {where}); narrow the range", key="hand_camera")
 
 
 def _number(table: dict, key: str, dotted: str, path: str, positive: bool = False,
@@ -152,11 +221,16 @@ def setup_from_dict(data: dict, path: str = "<setup>") -> ServoSetup:
     cam = _table(data, "hand_camera", path)
     mapping = _table(data, "mapping", path)
     desired = _table(data, "desired", path)
-    pose = look_at_pose(_vector(cam, "position_m", "hand_camera.position_m", path),
-                        _vector(cam, "look_at_m", "hand_camera.look_at_m", path),
+    target = _vector(cam, "look_at_m", "hand_camera.look_at_m", path)
+    pose = look_at_pose(_vector(cam, "position_m", "hand_camera.position_m", path), target,
                         _vector(cam, "up", "hand_camera.up", path), path)
     return ServoSetup(
         transform_handcam_to_operator=pose,
+        hand_camera_target_m=target,
+        hand_camera_position_range_m=_number(cam, "position_range_m", "hand_camera.position_range_m", path,
+                                             nonneg=True) if "position_range_m" in cam else 0.0,
+        hand_camera_aim_range_deg=_number(cam, "aim_range_deg", "hand_camera.aim_range_deg", path,
+                                          nonneg=True) if "aim_range_deg" in cam else 0.0,
         scale=_number(mapping, "scale", "mapping.scale", path, positive=True),
         rotation=rotation_xyz_deg(_vector(mapping, "rotation_deg", "mapping.rotation_deg", path)),
         offset_m=_vector(mapping, "offset_m", "mapping.offset_m", path),
