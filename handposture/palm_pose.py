@@ -300,17 +300,19 @@ class ReachSamples:
 
 
 def tip_consistency(samples: ReachSamples, camera: PinholeCamera, pose: WristPose,
-                    tip_uv_px: np.ndarray, tip_seen: np.ndarray) -> float:
+                    tip_uv_px: np.ndarray, tip_seen: np.ndarray, tip_rays: np.ndarray | None = None) -> float:
     """Sum over seen tips of the distance (m) from the tip's line of sight to the finger's reach.
 
     The line of sight of tip ``k`` through the optical centre, expressed in the hand frame, is
     compared with the sampled reachable tips of finger ``k``; a wrong wrist pose puts the lines far
-    from where the fingers can be.
+    from where the fingers can be. ``tip_rays`` (5, 3), when given, are the tips' lines of sight
+    already computed (:meth:`PinholeCamera.lines_of_sight` of ``tip_uv_px``).
     """
     seen = np.asarray(tip_seen, bool)
     if not np.any(seen):
         return 0.0
-    d_cam = camera.lines_of_sight(np.asarray(tip_uv_px, float)[seen])  # (S, 3)
+    d_cam = (camera.lines_of_sight(np.asarray(tip_uv_px, float)[seen]) if tip_rays is None
+             else tip_rays[seen])  # (S, 3)
     R, t = pose.rotation, pose.translation_m
     origin = R.T @ (-t)  # optical centre in the hand frame
     d = d_cam @ R  # R^T d for each row

@@ -78,9 +78,19 @@ class PalmSearch:
         self.fingers = fingers
         self.samples = ReachSamples(model)
         self.evidence = 0.0
+        self._rays: tuple[CueSet, np.ndarray] | None = None  # tip_rays' cache: the last cues, their rays
 
     def reset(self) -> None:
         self.evidence = 0.0
+
+    def tip_rays(self, cues: CueSet) -> np.ndarray:
+        """Lines of sight (5, 3) of the cues' tips (unseen ones: of pixel (0, 0)), computed once per
+        :class:`CueSet` (the tracker and every :meth:`pose_score` of a frame share them)."""
+        if self._rays is None or self._rays[0] is not cues:
+            rays = self.camera.lines_of_sight(np.nan_to_num(cues.tip_uv_px))
+            rays.setflags(write=False)  # shared: nobody may change them
+            self._rays = (cues, rays)
+        return self._rays[1]
 
     def pose_score(self, pose: WristPose, cues: CueSet, full: bool = True) -> float:
         """How badly the seen tips fit a wrist pose (lower is better).
@@ -100,14 +110,14 @@ class PalmSearch:
         if not facing and not full:
             return math.inf
         seen = cues.tip_seen
-        rays = self.camera.lines_of_sight(np.nan_to_num(cues.tip_uv_px[1:]))
-        origin, dirs = -(R.T @ t), rays @ R
+        rays = self.tip_rays(cues)
+        origin, dirs = -(R.T @ t), rays[1:] @ R
         _, margin, _ = self.fingers.evaluate(origin, dirs, self.fingers.q0_grid)
         unreach = np.sort(np.minimum(np.maximum(0.0, -margin.max(axis=1))[seen[1:]], 1.0))
         if unreach.size >= 3:
             unreach = unreach[:-1]
         score = 10.0 * float(unreach.sum()) + tip_consistency(self.samples, self.camera, pose,
-                                                               cues.tip_uv_px, seen)
+                                                               cues.tip_uv_px, seen, rays)
         return score + (0.0 if facing else 100.0)
 
     def triples(self, cues: CueSet) -> list[tuple[np.ndarray, np.ndarray, float]]:

@@ -365,7 +365,7 @@ class HandTracker:
         fingers index..little whose cue was out of reach (indices 0..3); warnings appended."""
         q = self.rest_rad.copy() if q_pred is None else q_pred.copy()
         seen = cues.tip_seen
-        rays = self.camera.lines_of_sight(np.nan_to_num(cues.tip_uv_px))
+        rays = self.search.tip_rays(cues)
         directions = self._attachment_directions(image_bgr, cues, cue_pred) if self.directions else None
         fit, along = self._fit_fingers(R, t, rays[1:], seen[1:], None if q_pred is None else q_pred[1:],
                                        directions)
