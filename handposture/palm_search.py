@@ -79,6 +79,7 @@ class PalmSearch:
         self.samples = ReachSamples(model)
         self.evidence = 0.0
         self._rays: tuple[CueSet, np.ndarray] | None = None  # tip_rays' cache: the last cues, their rays
+        self._scores: dict[tuple[int, bool], tuple[WristPose, float]] = {}  # pose_score's, for those cues
 
     def reset(self) -> None:
         self.evidence = 0.0
@@ -90,6 +91,7 @@ class PalmSearch:
             rays = self.camera.lines_of_sight(np.nan_to_num(cues.tip_uv_px))
             rays.setflags(write=False)  # shared: nobody may change them
             self._rays = (cues, rays)
+            self._scores = {}
         return self._rays[1]
 
     def pose_score(self, pose: WristPose, cues: CueSet, full: bool = True) -> float:
@@ -102,15 +104,24 @@ class PalmSearch:
         more fingers seen, the worst one is dropped, so that one wrong tip cue (a highlight taken
         for another colour) cannot outvote the others. The tip terms stay below 100, so a pose
         turned away never beats one facing the camera: with ``full`` False it is not scored
-        further (``inf``).
+        further (``inf``). A pose scored again on the same cues (the tracked one, by the tracker and
+        by :meth:`other_branch`) is not computed twice.
         """
+        rays = self.tip_rays(cues)
+        memo = self._scores.get((id(pose), full))
+        if memo is not None and memo[0] is pose:
+            return memo[1]
+        score = self._pose_score(pose, cues, rays, full)
+        self._scores[(id(pose), full)] = (pose, score)
+        return score
+
+    def _pose_score(self, pose: WristPose, cues: CueSet, rays: np.ndarray, full: bool) -> float:
         R, t = pose.rotation, pose.translation_m
         # The back of the hand (markers' side, -Y) must face the camera.
         facing = float((R @ np.array([0.0, -1.0, 0.0])) @ (-t)) > 0
         if not facing and not full:
             return math.inf
         seen = cues.tip_seen
-        rays = self.tip_rays(cues)
         origin, dirs = -(R.T @ t), rays[1:] @ R
         _, margin, _ = self.fingers.evaluate(origin, dirs, self.fingers.q0_grid)
         unreach = np.sort(np.minimum(np.maximum(0.0, -margin.max(axis=1))[seen[1:]], 1.0))
