@@ -32,14 +32,18 @@ def _thumb_ab(finger: FingerModel, q2: np.ndarray) -> tuple[np.ndarray, np.ndarr
     return d1 + d2 * np.cos(q2) + d3 * np.cos(2 * q2), d2 * np.sin(q2) + d3 * np.sin(2 * q2)
 
 
-def _thumb_angles_from_q2(finger: FingerModel, p: np.ndarray, q2: np.ndarray) -> np.ndarray:
-    """q0, q1 for given q2 and tip p (..., 3), by the closed form of the module docstring."""
+def _thumb_angles_from_q2(finger: FingerModel, p: np.ndarray, q2: np.ndarray,
+                          p_squared: np.ndarray | None = None) -> np.ndarray:
+    """q0, q1 for given q2 (n, m) and tips p (n, 3) (the same tip for each of a row's ``m`` values of
+    q2), by the closed form of the module docstring; ``p_squared`` (n,): ``|p|^2`` if known."""
     d0 = finger.lengths_m[0]
     A, B = _thumb_ab(finger, q2)
-    W = (np.sum(p * p, axis=-1) - d0 * d0 - A * A - B * B) / (2 * d0)
+    if p_squared is None:
+        p_squared = np.sum(p * p, axis=-1)
+    W = (p_squared[:, None] - d0 * d0 - A * A - B * B) / (2 * d0)
     sgn = np.where(A >= 0, 1.0, -1.0)
-    q1 = np.arctan2(sgn * p[..., 1], sgn * W)
-    q0 = _wrap(palm_plane_angle(p) - np.arctan2(B, d0 + A * np.cos(q1)))
+    q1 = np.arctan2(sgn * p[:, 1:2], sgn * W)
+    q0 = _wrap(palm_plane_angle(p)[:, None] - np.arctan2(B, d0 + A * np.cos(q1)))
     return np.stack([q0, _wrap(q1), q2], axis=-1)
 
 
@@ -53,6 +57,14 @@ def thumb_ik_solutions(finger: FingerModel, tip_hand_m: np.ndarray) -> tuple[np.
         ``q2 = ±acos(u)``, polished on the 3D residual; ``valid`` marks real roots with
         ``|u| <= 1`` (the other rows are not solutions).
     """
+    q, valid, _ = _thumb_ik_solutions(finger, tip_hand_m)
+    return q, valid
+
+
+def _thumb_ik_solutions(finger: FingerModel, tip_hand_m: np.ndarray
+                        ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """:func:`thumb_ik_solutions`, and the distance (m) of each valid solution's tip to its target
+    (..., 8) (``inf`` where not valid)."""
     if not finger.is_thumb:
         raise KinematicsError("thumb_ik_solutions is for the thumb")
     p = np.asarray(tip_hand_m, dtype=float)
@@ -86,11 +98,11 @@ def thumb_ik_solutions(finger: FingerModel, tip_hand_m: np.ndarray) -> tuple[np.
     valid_u = real & (np.abs(roots.real) <= 1.0 + 1e-5)
     q2 = np.concatenate([np.arccos(u), -np.arccos(u)], axis=1)  # (n, 8)
     valid = np.concatenate([valid_u, valid_u], axis=1)
-    targets = np.repeat(pf[:, None, :], 8, axis=1)
-    q = _thumb_angles_from_q2(finger, targets, q2)
+    q = _thumb_angles_from_q2(finger, pf, q2, P2)
     # Each root is polished on its own: only the valid ones (the others are never used).
-    q[valid] = _thumb_polish(finger, targets[valid], q[valid])
-    return q.reshape(shape + (8, 3)), valid.reshape(shape + (8,))
+    err = np.full(valid.shape, np.inf)
+    q[valid], err[valid] = _thumb_polish(finger, pf[np.nonzero(valid)[0]], q[valid])
+    return q.reshape(shape + (8, 3)), valid.reshape(shape + (8,)), err.reshape(shape + (8,))
 
 
 def thumb_ik(finger: FingerModel, tip_hand_m: np.ndarray, q_hint_rad: np.ndarray | None = None,
@@ -114,9 +126,8 @@ def thumb_ik(finger: FingerModel, tip_hand_m: np.ndarray, q_hint_rad: np.ndarray
     if q_hint_rad is None:
         q_hint_rad = finger.rest_rad
     lo, hi = finger.lower_rad, finger.upper_rad
-    q_all, valid = thumb_ik_solutions(finger, pf)  # (n, 8, 3), (n, 8)
+    q_all, valid, err = _thumb_ik_solutions(finger, pf)  # (n, 8, 3), (n, 8), (n, 8)
     n = pf.shape[0]
-    err = _row_norm(_thumb_tips(finger, q_all) - pf[:, None, :])
     valid &= err <= 1e-6
     excess = _excess(q_all, lo, hi)
     inside = valid & np.all(excess <= 1e-6, axis=-1)
@@ -173,9 +184,11 @@ _EYE = np.eye(3)
 
 
 def _thumb_polish(finger: FingerModel, p: np.ndarray, q: np.ndarray, iterations: int = 3, h: float = 1e-6
-            ) -> np.ndarray:
+            ) -> tuple[np.ndarray, np.ndarray]:
     """A few damped Newton steps on ``tip(q) - p`` (3 equations, 3 unknowns), kept when they help;
-    the pose and its six central-difference neighbours in one :func:`_thumb_tips` call."""
+    the pose and its six central-difference neighbours in one :func:`_thumb_tips` call. The angles,
+    and the distance ``|tip(q) - p|`` they leave (known from the last step's test)."""
+    dist = None
     offsets = np.concatenate([[np.zeros(3)], h * _EYE, -h * _EYE]).reshape((7,) + (1,) * (q.ndim - 1) + (3,))
     for _ in range(iterations):
         tips = _thumb_tips(finger, q[None] + offsets)
@@ -185,9 +198,13 @@ def _thumb_polish(finger: FingerModel, p: np.ndarray, q: np.ndarray, iterations:
         JT = np.swapaxes(J, -1, -2)
         step = -np.linalg.solve(JT @ J + 1e-12 * _EYE, (JT @ r[..., None]))[..., 0]
         q_new = q + step
-        better = _row_norm(_thumb_tips(finger, q_new) - p) < _row_norm(r)
+        dist_new, dist = _row_norm(_thumb_tips(finger, q_new) - p), _row_norm(r)
+        better = dist_new < dist
         q = np.where(better[..., None], q_new, q)
-    return q
+        dist = np.where(better, dist_new, dist)
+    if dist is None:  # no step made
+        dist = _row_norm(_thumb_tips(finger, q) - p)
+    return q, dist
 
 
 def _thumb_project_nearest(finger: FingerModel, p: np.ndarray, q: np.ndarray, iterations: int) -> np.ndarray:
