@@ -78,9 +78,21 @@ class PalmSearch:
         self.fingers = fingers
         self.samples = ReachSamples(model)
         self.evidence = 0.0
+        self._rays: tuple[CueSet, np.ndarray] | None = None  # tip_rays' cache: the last cues, their rays
+        self._scores: dict[tuple[int, bool], tuple[WristPose, float]] = {}  # pose_score's, for those cues
 
     def reset(self) -> None:
         self.evidence = 0.0
+
+    def tip_rays(self, cues: CueSet) -> np.ndarray:
+        """Lines of sight (5, 3) of the cues' tips (unseen ones: of pixel (0, 0)), computed once per
+        :class:`CueSet` (the tracker and every :meth:`pose_score` of a frame share them)."""
+        if self._rays is None or self._rays[0] is not cues:
+            rays = self.camera.lines_of_sight(np.nan_to_num(cues.tip_uv_px))
+            rays.setflags(write=False)  # shared: nobody may change them
+            self._rays = (cues, rays)
+            self._scores = {}
+        return self._rays[1]
 
     def pose_score(self, pose: WristPose, cues: CueSet, full: bool = True) -> float:
         """How badly the seen tips fit a wrist pose (lower is better).
@@ -92,22 +104,31 @@ class PalmSearch:
         more fingers seen, the worst one is dropped, so that one wrong tip cue (a highlight taken
         for another colour) cannot outvote the others. The tip terms stay below 100, so a pose
         turned away never beats one facing the camera: with ``full`` False it is not scored
-        further (``inf``).
+        further (``inf``). A pose scored again on the same cues (the tracked one, by the tracker and
+        by :meth:`other_branch`) is not computed twice.
         """
+        rays = self.tip_rays(cues)
+        memo = self._scores.get((id(pose), full))
+        if memo is not None and memo[0] is pose:
+            return memo[1]
+        score = self._pose_score(pose, cues, rays, full)
+        self._scores[(id(pose), full)] = (pose, score)
+        return score
+
+    def _pose_score(self, pose: WristPose, cues: CueSet, rays: np.ndarray, full: bool) -> float:
         R, t = pose.rotation, pose.translation_m
         # The back of the hand (markers' side, -Y) must face the camera.
         facing = float((R @ np.array([0.0, -1.0, 0.0])) @ (-t)) > 0
         if not facing and not full:
             return math.inf
         seen = cues.tip_seen
-        rays = self.camera.lines_of_sight(np.nan_to_num(cues.tip_uv_px[1:]))
-        origin, dirs = -(R.T @ t), rays @ R
+        origin, dirs = -(R.T @ t), rays[1:] @ R
         _, margin, _ = self.fingers.evaluate(origin, dirs, self.fingers.q0_grid)
         unreach = np.sort(np.minimum(np.maximum(0.0, -margin.max(axis=1))[seen[1:]], 1.0))
         if unreach.size >= 3:
             unreach = unreach[:-1]
         score = 10.0 * float(unreach.sum()) + tip_consistency(self.samples, self.camera, pose,
-                                                               cues.tip_uv_px, seen)
+                                                               cues.tip_uv_px, seen, rays)
         return score + (0.0 if facing else 100.0)
 
     def triples(self, cues: CueSet) -> list[tuple[np.ndarray, np.ndarray, float]]:
