@@ -84,3 +84,18 @@ def test_bad_parameters_are_refused():
         TableLimit(GUARDS, 0.0, margin_m=-1.0)
     with pytest.raises(ControllerConfigError):
         TableLimit(GUARDS, 0.0, gain=0.0)
+
+
+def test_lifted_raises_a_pose_below_the_guard_and_keeps_one_above():
+    guard = TableLimit([[0.0, 0.0, 0.0], [0.0, 0.0, 0.05]], floor_z_m=0.2, margin_m=0.004)
+    T = np.eye(4)
+    T[:3, :3] = np.diag([1.0, -1.0, -1.0])  # approach down: the second point is 5 cm lower
+    T[:3, 3] = [0.4, 0.1, 0.21]
+    up = guard.lifted(T)
+    assert float(guard.heights_m(up).min()) == pytest.approx(0.204, abs=1e-12)
+    np.testing.assert_array_equal(up[:3, :3], T[:3, :3])
+    np.testing.assert_array_equal(up[:2, 3], T[:2, 3])
+    assert T[2, 3] == 0.21  # the input is not changed
+    high = T.copy()
+    high[2, 3] = 0.5
+    np.testing.assert_array_equal(guard.lifted(high), high)

@@ -231,8 +231,7 @@ def servo_desired(desired: DesiredTrajectory, arm: Arm, scene: Scene, feature_se
     start = poses[0].copy()
     if config.table_limit and config.controller != "ibvs":
         # The arm starts where the table limit allows: a first pose below it is lifted.
-        guard = table_guard(arm, scene, config)
-        start[2, 3] += max(0.0, guard.floor_z_m + guard.margin_m - float(guard.heights_m(start).min()))
+        start = table_guard(arm, scene, config).lifted(start)
     q0 = solve_tcp_pose(arm, start)
     traj = feature_trajectory_from_poses(scene.camera, arm.point_set(feature_set), times, poses, apertures)
     sim_config = SimulationConfig(noise_px=config.noise_px, drop_probability=config.drop_probability,

@@ -109,9 +109,7 @@ class LiveResult:
 def _arm_start(robot: RobotInterface, arm, state: DesiredState, guard=None) -> None:
     """Move the arm to the inverse kinematics of the first desired pose, lifted (as the offline
     trials start) until the table ``guard``'s points clear it when it is below."""
-    T = state.transform_tcp_to_world.copy()
-    if guard is not None:
-        T[2, 3] += max(0.0, guard.floor_z_m + guard.margin_m - float(guard.heights_m(T).min()))
+    T = state.transform_tcp_to_world if guard is None else guard.lifted(state.transform_tcp_to_world)
     robot.move_to(solve_tcp_pose(arm, T))
 
 

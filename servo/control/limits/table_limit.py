@@ -74,6 +74,13 @@ class TableLimit(Limit):
         out[1][:] = self._upper
         return Bounds(A, out[0], out[1])
 
+    def lifted(self, transform_tcp_to_world: np.ndarray) -> np.ndarray:
+        """A copy of the TCP pose (4, 4) raised along world ``z`` until its lowest guard point is
+        ``margin_m`` above the plane (unchanged when it already is): a start the limit allows."""
+        T = np.array(transform_tcp_to_world, dtype=float)
+        T[2, 3] += max(0.0, self.floor_z_m + self.margin_m - float(self.heights_m(T).min()))
+        return T
+
     def penetration_m(self, transform_tcp_to_world: np.ndarray) -> float:
         """How far the lowest guard point is below the plane (0 when all are above)."""
         return max(0.0, self.floor_z_m - float(np.min(self.heights_m(transform_tcp_to_world))))
