@@ -36,21 +36,20 @@ def clutched(desired: DesiredTrajectory, transform_anchor_to_world: np.ndarray) 
     if A.shape != (4, 4) or not np.all(np.isfinite(A)):
         raise DesiredTrajectoryError("the clutch anchor must be a finite 4x4 TCP pose")
     k = clutch_index(desired)
-    p_k, R_k = desired.positions_m[k], desired.rotations[k]
-    positions = A[:3, 3] + (desired.positions_m - p_k)
-    rotations = np.einsum("nij,kj,kl->nil", desired.rotations, R_k, A[:3, :3])
+    positions, rotations = clutch_pose(desired.positions_m, desired.rotations, desired.positions_m[k],
+                                       desired.rotations[k], A)
     return DesiredTrajectory(desired.times_s, positions, rotations, desired.apertures_m, desired.sources)
 
 
 def clutch_pose(position_m: np.ndarray, rotation: np.ndarray, engaged_position_m: np.ndarray,
                 engaged_rotation: np.ndarray, transform_anchor_to_world: np.ndarray
                 ) -> tuple[np.ndarray, np.ndarray]:
-    """One pose ``(p_i, R_i)`` clutched (module docstring) on the anchor, the clutch engaged at
-    ``(p_k, R_k)``: ``(a + (p_i - p_k), R_i R_k^T R_a)``; the live loop's counterpart of
-    :func:`clutched`, applied to each sample as it comes."""
+    """Poses ``(p_i, R_i)`` ((..., 3), (..., 3, 3)) clutched (module docstring) on the anchor, the
+    clutch engaged at ``(p_k, R_k)``: ``(a + (p_i - p_k), R_i R_k^T R_a)``; for a whole trajectory
+    (:func:`clutched`) or one live sample at a time."""
     A = np.asarray(transform_anchor_to_world, dtype=float)
     return (A[:3, 3] + (np.asarray(position_m, float) - engaged_position_m),
-            np.asarray(rotation, float) @ np.asarray(engaged_rotation, float).T @ A[:3, :3])
+            np.einsum("...ij,kj,kl->...il", np.asarray(rotation, float), engaged_rotation, A[:3, :3]))
 
 
 def anchor_pose(arm, xyz_text: str | None = None, option: str = "--anchor") -> np.ndarray:
