@@ -16,6 +16,7 @@ import cv2
 import numpy as np
 
 from .color_model import CueColors
+from .tip_circle import fit_circle
 
 
 def components(mask: np.ndarray, connectivity: int):
@@ -152,8 +153,6 @@ def arc_dots(comp: np.ndarray, value: np.ndarray, x: int, y: int, radius: float,
     """
     if expected is None or not (math.isfinite(radius) and radius >= 2.0):
         return []
-    from .tip_circle import fit_circle
-
     h, w = comp.shape
     mask = comp.astype(np.uint8)
     contours, _ = cv2.findContours(mask, cv2.RETR_EXTERNAL, cv2.CHAIN_APPROX_NONE)

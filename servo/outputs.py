@@ -32,9 +32,7 @@ def check_output_file(path: str | os.PathLike, option: str) -> Path:
     if path.is_dir():
         raise OutputPathError(f"{option} {path}: is a folder; pass a file name (e.g. {path / 'out'}"
                          f"{'.json' if option == '--json' else ''}) or remove the folder")
-    folder = path.parent if str(path.parent) else Path(".")
-    if not folder.is_dir():
-        raise OutputPathError(f"{option} {path}: folder {folder} does not exist; create it first")
+    _check_parent(path, option)
     return path
 
 
@@ -59,9 +57,14 @@ def check_output_folder(path: str | os.PathLike, option: str) -> Path:
         Naming the path, what is wrong and what to do.
     """
     path = Path(path)
-    parent = path.parent if str(path.parent) else Path(".")
-    if not parent.is_dir():
-        raise OutputPathError(f"{option} {path}: folder {parent} does not exist; create it first")
+    _check_parent(path, option)
     if path.exists() and not path.is_dir():
         raise OutputPathError(f"{option} {path}: it exists and is not a folder; choose another name")
     return path
+
+
+def _check_parent(path: Path, option: str) -> None:
+    """Refuse an output path whose parent folder does not exist (the error names ``option``)."""
+    parent = path.parent if str(path.parent) else Path(".")
+    if not parent.is_dir():
+        raise OutputPathError(f"{option} {path}: folder {parent} does not exist; create it first")

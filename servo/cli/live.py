@@ -13,6 +13,7 @@ import sys
 from pathlib import Path
 
 from ..errors import UsageError
+from ..experiments.glove_files import beside
 
 
 def register(sub) -> None:
@@ -49,16 +50,6 @@ def register(sub) -> None:
     p.set_defaults(func=run)
 
 
-def _beside(input_path: Path | None, name: str) -> Path | None:
-    if input_path is None:
-        return None
-    folders = ((input_path,) if input_path.is_dir() else ()) + (input_path.parent,)
-    for folder in folders:
-        if (folder / name).is_file():
-            return folder / name
-    return None
-
-
 def _source(args):
     if (args.input is None) == (args.camera is None):
         raise UsageError("give either a video file or image folder, or --camera N (one of them)")
@@ -66,11 +57,11 @@ def _source(args):
         raise UsageError(f"--camera {args.camera}: a camera index is 0 or more")
     if args.input is not None and not Path(args.input).exists():
         raise UsageError(f"{args.input}: no such video file or image folder")
-    calib = args.calib or _beside(None if args.input is None else Path(args.input), "calibration.yaml")
+    calib = args.calib or beside(None if args.input is None else Path(args.input), "calibration.yaml")
     if calib is None:
         raise UsageError("no calibration given and no calibration.yaml beside the input; pass --calib FILE "
                          "(the glove camera's calibration)")
-    hand = args.hand or _beside(None if args.input is None else Path(args.input), "hand.toml")
+    hand = args.hand or beside(None if args.input is None else Path(args.input), "hand.toml")
     return (args.camera if args.camera is not None else args.input), calib, hand
 
 

@@ -61,7 +61,10 @@ def render_to_folder(out: str, kind: str, frames: int, seed: int, hand: str | No
                                  overwrite=overwrite)
 
 
-def _beside(input_path: Path, name: str) -> Path | None:
+def beside(input_path: Path | None, name: str) -> Path | None:
+    """The file ``name`` inside ``input_path`` (a folder) or beside it (a file), or None."""
+    if input_path is None:
+        return None
     for folder in ((input_path,) if input_path.is_dir() else ()) + (input_path.parent,):
         if (folder / name).is_file():
             return folder / name
@@ -99,12 +102,12 @@ def track_to_file(input_path: str, out: str, calib: str | None = None, hand: str
     if not src.exists():
         raise GloveSequenceError(f"{src}: no such video file or image folder")
     check_output_file(out, "--out")
-    calib_path = calib or _beside(src, "calibration.yaml")
+    calib_path = calib or beside(src, "calibration.yaml")
     if calib_path is None:
         raise CalibrationError("no calibration given and no calibration.yaml beside the input; "
                                "pass --calib FILE")
     camera = load_calibration(calib_path)
-    hand_path = hand or _beside(src, "hand.toml")
+    hand_path = hand or beside(src, "hand.toml")
     model = load_hand_model(hand_path)
     cue_colors(model, str(hand_path) if hand_path else "<default hand model>")  # names the file
     tracker = HandTracker(model, camera, smoothing=smoothing)
