@@ -14,8 +14,8 @@ at time ``t_k``:
    frame already weighs as much as the first (a filter started on its first sample kept a wrong
    first closing axis for seconds).
    Before smoothing, the **closing axis is held** while the tips are closer than ``axis_min_gap_m``
-   (the direction of the last wider frame, with the frame's own gap length), as
-   :func:`servo.teleop.grasp.hold_closing_axis` does.
+   (the direction of the last wider frame, with the frame's own gap length); offline,
+   :func:`servo.teleop.grasp.hold_closing_axis` holds that frame's grasp point and wrist pose too.
 2. **Closing axis over a longer window**: as offline (``axis_smoothing_s`` of the setup), the gap's
    direction is that of a second exponential average of the gaps with the time constant
    ``tau_axis = axis_smoothing_s``, its length that of the short one. A pinch's direction is held
@@ -157,8 +157,10 @@ class CausalDesiredGrasp:
         self.held = 0
 
     def _hold_axis(self, gap: np.ndarray) -> np.ndarray:
-        """Step 2 on a frame's own gap (as :func:`servo.teleop.grasp.hold_closing_axis`, before smoothing):
-        below ``axis_min_gap_m`` the direction of the last wider gap, with this gap's length."""
+        """The closing-axis hold on a frame's own gap, before smoothing: below ``axis_min_gap_m`` the
+        direction of the last wider gap, with this gap's length. Offline,
+        :func:`servo.teleop.grasp.hold_closing_axis` also keeps that wider frame's grasp point and wrist
+        pose (and holds the first frames on the next wider one); live, only the direction is held."""
         length = float(np.linalg.norm(gap))
         if length >= self.setup.axis_min_gap_m or self.setup.axis_min_gap_m <= 0:
             self._wide_direction = gap / max(length, 1e-12)
