@@ -1,4 +1,5 @@
-"""The finger solver's last step on plain Python floats (:class:`PlainFloatTail`).
+"""The finger solver's result (:class:`FingerFit`) and its last step on plain Python floats
+(:class:`PlainFloatTail`).
 
 After the vectorised abduction search of :class:`handposture.fingers.FingerSolver`, each seen finger's
 best candidate is refined (a parabola through the best grid sample and its neighbours) and solved
@@ -13,12 +14,36 @@ from __future__ import annotations
 
 import bisect
 import math
-from typing import TYPE_CHECKING
+from dataclasses import dataclass
 
 import numpy as np
 
-if TYPE_CHECKING:
-    from .fingers import FingerFit
+
+@dataclass(frozen=True)
+class FingerFit:
+    """Result of fitting index..little to their tip cues.
+
+    Attributes
+    ----------
+    angles_rad:
+        Shape (4, 3): ``(q0, q1, q2)`` of index, middle, ring, little (rows of unseen tips are the
+        prediction, untouched).
+    fitted:
+        Shape (4,), bool: the tip was seen and fitted.
+    reachable:
+        Shape (4,), bool: the fitted tip lies on the line of sight within the limits.
+    margin:
+        Shape (4,): the kept candidate's distance to critical positions (see :mod:`handposture.fingers`).
+    depth_m:
+        Shape (4,): distance from the optical centre to the fitted tip along the line of sight.
+    """
+
+    angles_rad: np.ndarray
+    fitted: np.ndarray
+    reachable: np.ndarray
+    margin: np.ndarray
+    depth_m: np.ndarray
+
 
 
 class PlainFloatTail:
@@ -96,8 +121,6 @@ class PlainFloatTail:
             if fit is None:
                 return None
             q_out[i], reachable[i], margin[i], depth[i] = fit
-        from .fingers import FingerFit  # the solver's result type (fingers imports this module)
-
         return FingerFit(q_out, seen.copy(), reachable, margin, depth)
 
     def _plain_finger(self, i, o, d, q0_row, score_row, k, pred_row):

@@ -32,42 +32,14 @@ flexion range (the case for any real hand), else the exact per-candidate root of
 
 from __future__ import annotations
 
-from dataclasses import dataclass
-
 import numpy as np
 
-from .finger_plain import PlainFloatTail
+from .finger_plain import FingerFit, PlainFloatTail  # noqa: F401 (FingerFit: the solver's result)
 from .ik import chain_vector, planar_finger_ik
 from .model import HandModel
 
 #: Fingers handled here, as indices into the model's finger list.
 PLANAR_FINGERS: tuple[int, ...] = (1, 2, 3, 4)
-
-
-@dataclass(frozen=True)
-class FingerFit:
-    """Result of fitting index..little to their tip cues.
-
-    Attributes
-    ----------
-    angles_rad:
-        Shape (4, 3): ``(q0, q1, q2)`` of index, middle, ring, little (rows of unseen tips are the
-        prediction, untouched).
-    fitted:
-        Shape (4,), bool: the tip was seen and fitted.
-    reachable:
-        Shape (4,), bool: the fitted tip lies on the line of sight within the limits.
-    margin:
-        Shape (4,): the kept candidate's distance to critical positions (see module docstring).
-    depth_m:
-        Shape (4,): distance from the optical centre to the fitted tip along the line of sight.
-    """
-
-    angles_rad: np.ndarray
-    fitted: np.ndarray
-    reachable: np.ndarray
-    margin: np.ndarray
-    depth_m: np.ndarray
 
 
 class FingerSolver(PlainFloatTail):
