@@ -26,10 +26,12 @@ SCENE_TOML = Path(__file__).resolve().parent / "data" / "scene.toml"
 
 @dataclass(frozen=True)
 class Box:
-    """An axis-aligned box in the world: ``center_m`` (3,), ``size_m`` (3,), metres."""
+    """A box in the world: ``center_m`` (3,), ``size_m`` (3,), metres, turned by ``yaw_rad`` about the
+    world's vertical ``z`` (0: axis-aligned)."""
 
     center_m: np.ndarray
     size_m: np.ndarray
+    yaw_rad: float = 0.0
 
     def __post_init__(self):
         for name in ("center_m", "size_m"):
@@ -39,11 +41,20 @@ class Box:
             object.__setattr__(self, name, freeze(a))
         if np.any(self.size_m <= 0):
             raise RobotDataError(f"box size_m must be positive, got {self.size_m.tolist()}")
+        if not np.isfinite(self.yaw_rad):
+            raise RobotDataError(f"box yaw_rad must be finite, got {self.yaw_rad}")
+        object.__setattr__(self, "yaw_rad", float(self.yaw_rad))
+
+    @property
+    def rotation(self) -> np.ndarray:
+        """The box's axes in the world (3, 3): a turn by ``yaw_rad`` about ``z``."""
+        c, s = np.cos(self.yaw_rad), np.sin(self.yaw_rad)
+        return np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
 
     def corners(self) -> np.ndarray:
         """The eight corners, shape (8, 3)."""
         signs = np.array([[i, j, k] for i in (-1, 1) for j in (-1, 1) for k in (-1, 1)], dtype=float)
-        return self.center_m + 0.5 * signs * self.size_m
+        return self.center_m + (0.5 * signs * self.size_m) @ self.rotation.T
 
 
 @dataclass(frozen=True)

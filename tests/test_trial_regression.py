@@ -3,7 +3,9 @@ were recorded from the flat ``servo`` package before it became sub-packages, and
 
 A change in the controller, the desired trajectory, the demonstration or the grasp judgement that
 alters the maths shows here first; a change that only moves code leaves every number bit-identical
-(compared to ``rel=1e-9`` so that a machine with another BLAS rounding still passes)."""
+(compared to ``rel=1e-9`` so that a machine with another BLAS rounding still passes). They are the
+trials as planned: no operator variation and no object yaw (the defaults since), so the pins also show
+that those additions leave the planned trial untouched."""
 
 from __future__ import annotations
 
@@ -29,7 +31,8 @@ PINNED = {
 
 
 def test_pinned_trial_outcomes_of_the_qp_controller():
-    results = run_trials([0, 1], TrialConfig(feature_sets=("2", "3"), vision="truth"))
+    results = run_trials([0, 1], TrialConfig(feature_sets=("2", "3"), vision="truth", operator=None,
+                                                 object_yaw_deg=(0.0, 0.0)))
     got = {(r.seed, r.feature_set): r for r in results}
     assert set(got) == set(PINNED)
     for key, (success, reason, lateral, axis, bracket, feature, position) in PINNED.items():

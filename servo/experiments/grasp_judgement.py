@@ -33,11 +33,12 @@ def sample_object(rng: np.random.Generator, config: TrialConfig, table: Box) -> 
 
 def grasp_pose(obj: Box, table: Box, config: TrialConfig) -> np.ndarray:
     """The top grasp of ``obj``: TCP at its centre (kept clear of the table), approach down, closing
-    along world ``y`` (TCP axes x = world x, y = -world y, z = -world z)."""
+    along the box's ``y`` (TCP axes x = box x, y = -box y, z = -world z; the box's axes are the
+    world's turned by its yaw)."""
     top = float(table.center_m[2] + table.size_m[2] / 2)
     lowest = top + config.fingertip_beyond_tcp_m + config.table_clearance_m + 0.01
     G = np.eye(4)
-    G[:3, :3] = np.diag([1.0, -1.0, -1.0])
+    G[:3, :3] = obj.rotation @ np.diag([1.0, -1.0, -1.0])
     G[:3, 3] = [obj.center_m[0], obj.center_m[1], max(obj.center_m[2], lowest)]
     return G
 
@@ -91,7 +92,7 @@ def judge_grasp(log: SimulationLog, obj: Box, table: Box, G: np.ndarray, t_close
     centre_tcp = R.T @ (obj.center_m - p)            # object centre in the TCP frame
     axis = abs(float(R[:, 1] @ G[:3, 1]))
     axis_deg = math.degrees(math.acos(min(1.0, axis)))
-    half_width = float(obj.size_m[1]) / 2            # along the closing axis (world y)
+    half_width = float(obj.size_m[1]) / 2            # along the closing axis (the box's y)
     bracket_mm = 1000 * (float(log.aperture_m[k]) / 2 - (half_width + abs(float(centre_tcp[1]))))
     tip = p + config.fingertip_beyond_tcp_m * R[:, 2]
     top = float(table.center_m[2] + table.size_m[2] / 2)

@@ -18,6 +18,7 @@ from ..control.simulation import SimulationLog
 from ..errors import TrialConfigError
 from ..teleop.demonstration import Demonstration, DemonstrationPlan
 from ..teleop.desired import DesiredTrajectory
+from ..teleop.operator import OperatorRanges
 
 VISION_MODES = ("tracker", "truth")
 CONTROLLERS = ("qp", "ibvs")
@@ -44,8 +45,9 @@ class TrialConfig:
     vision:
         ``"tracker"`` (render and track: the real chain) or ``"truth"`` (the demonstration's true
         postures; an ablation that isolates the servo).
-    object_x_m, object_y_m, object_width_m, object_height_m:
-        Ranges ``(min, max)`` the object's centre and size are drawn from.
+    object_x_m, object_y_m, object_width_m, object_height_m, object_yaw_deg:
+        Ranges ``(min, max)`` the object's centre, size and yaw about the vertical are drawn from
+        (the square box looks the same every 90 degrees, so +-45 covers every yaw).
     clearance_m, max_axis_deg, table_clearance_m, fingertip_beyond_tcp_m:
         Success criteria (module docstring); the fingertips reach ``fingertip_beyond_tcp_m`` past
         the TCP along the approach.
@@ -56,6 +58,9 @@ class TrialConfig:
         (:class:`servo.control.tasks.PoseTask`), the guard against the three points' other poses.
     setup_path, render_options, glove_camera, plan:
         Master-slave setup file (``None``: default), rendering options, glove camera, demonstration plan.
+    operator:
+        Ranges each trial's operator (speed, hesitation, tremor) is drawn from
+        (:class:`servo.teleop.operator.OperatorRanges`); None: every demonstration as planned.
     """
 
     robot: str = "panda"
@@ -75,6 +80,7 @@ class TrialConfig:
     object_y_m: tuple[float, float] = (-0.10, 0.12)
     object_width_m: tuple[float, float] = (0.03, 0.05)
     object_height_m: tuple[float, float] = (0.08, 0.14)
+    object_yaw_deg: tuple[float, float] = (-45.0, 45.0)
     clearance_m: float = 0.015
     max_axis_deg: float = 10.0
     table_clearance_m: float = 0.003
@@ -87,6 +93,7 @@ class TrialConfig:
     render_options: RenderOptions = field(default_factory=RenderOptions)
     glove_camera: PinholeCamera = field(default_factory=default_glove_camera)
     plan: DemonstrationPlan = field(default_factory=DemonstrationPlan)
+    operator: OperatorRanges | None = field(default_factory=OperatorRanges)
 
     def __post_init__(self):
         if self.vision not in VISION_MODES:
@@ -97,7 +104,7 @@ class TrialConfig:
             raise TrialConfigError("at least one feature set is needed, e.g. --features 2,3")
         check_fields(self, ("control_rate_hz", "gain", "clearance_m", "max_axis_deg"), lambda v: v > 0,
                      "{name} must be positive, got {value}", TrialConfigError)
-        for name in ("object_x_m", "object_y_m", "object_width_m", "object_height_m"):
+        for name in ("object_x_m", "object_y_m", "object_width_m", "object_height_m", "object_yaw_deg"):
             lo, hi = getattr(self, name)
             if lo > hi:
                 raise TrialConfigError(f"{name}: inverted range ({lo}, {hi}); write (min, max)")
@@ -117,6 +124,10 @@ class TrialResult:
     failed: bool
     reason: str | None = None
     object_center_m: tuple[float, float, float] = (math.nan,) * 3
+    object_yaw_deg: float = 0.0
+    operator_speed: float = 1.0
+    operator_hesitation_s: float = 0.0
+    operator_tremor_mm: float = 0.0
     lateral_error_mm: float = math.nan
     approach_error_mm: float = math.nan
     axis_error_deg: float = math.nan

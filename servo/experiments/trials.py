@@ -3,10 +3,11 @@
 One trial (seed ``k``):
 
 1. an object (an upright box) is placed on the table at a random place of the trial region, with a
-   random width and height; the grasp is a top grasp at its centre, closing along world ``y``;
+   random width, height and yaw; the grasp is a top grasp at its centre, closing across its faces;
 2. an operator's demonstration reaching for it and closing a pinch is made
-   (:mod:`servo.teleop.demonstration`), **rendered** as a glove video by the project's renderer and
-   **tracked** by the project's tracker (``vision="truth"`` skips the two for ablations only);
+   (:mod:`servo.teleop.demonstration`), performed by an operator drawn for the trial (speed,
+   hesitation, tremor: :mod:`servo.teleop.operator`), **rendered** as a glove video by the project's
+   renderer and **tracked** by the project's tracker (``vision="truth"`` skips the two for ablations only);
 3. the tracked posture track becomes the desired gripper trajectory (:mod:`servo.teleop.desired`) and, for
    each feature set (``"2"``, ``"3"``, ...), the desired features ``s*(t)``, ``ṡ*(t)``;
 4. the arm, started at the inverse kinematics of the first desired pose, servoes on them in the
@@ -27,6 +28,7 @@ camera does not see the gripper, ...) is *failed* with its reason; the sweep goe
 from __future__ import annotations
 
 import functools
+import math
 import time
 import traceback
 from collections.abc import Callable, Iterable
@@ -55,6 +57,7 @@ from ..errors import ServoError
 from ..teleop.demonstration import Demonstration, make_demonstration
 from ..teleop.desired import DesiredTrajectory, desired_from_track
 from ..teleop.mapping import ServoSetup, load_setup
+from ..teleop.operator import OperatorStyle, draw_operator
 from .grasp_judgement import (
     grasp_pose,
     judge_grasp,
@@ -138,6 +141,10 @@ def trial_grasp(seed: int, config: TrialConfig) -> tuple[np.random.Generator, Bo
     rng = np.random.default_rng([int(seed), 20261213])
     scene = _scene(config.robot)
     obj = sample_object(rng, config, scene.table)
+    lo, hi = config.object_yaw_deg
+    if hi > lo:  # a generator of its own: the trial's other draws stay as they were
+        yaw = np.random.default_rng([int(seed), 20261217]).uniform(lo, hi)
+        obj = replace(obj, yaw_rad=math.radians(yaw))
     G = grasp_pose(obj, scene.table, config)
     open_aperture = _arm(config.robot).gripper.clip(float(obj.size_m[1]) + config.open_margin_m)
     return rng, obj, G, open_aperture
@@ -168,6 +175,14 @@ def trial_glove_camera(seed: int, config: TrialConfig, setup) -> PinholeCamera:
     return replace(config.glove_camera, transform_camera_to_world=pose)
 
 
+def trial_operator(seed: int, config: TrialConfig) -> OperatorStyle:
+    """How trial ``seed``'s operator moves: drawn from ``config.operator`` (a generator of its own),
+    or exactly as planned when it is None."""
+    if config.operator is None:
+        return OperatorStyle()
+    return draw_operator(np.random.default_rng([int(seed), 20261216]), config.operator)
+
+
 def run_trial_record(seed: int, config: TrialConfig) -> list[TrialRecord]:
     """Run trial ``seed`` for every feature set of ``config``, keeping everything (:class:`TrialRecord`)."""
     if config.random_imperfections:
@@ -176,23 +191,26 @@ def run_trial_record(seed: int, config: TrialConfig) -> list[TrialRecord]:
     setup = _setup(config.setup_path)
     config = replace(config, glove_camera=trial_glove_camera(seed, config, setup))
     rng, obj, G, open_aperture = trial_grasp(seed, config)
-    centre = tuple(float(v) for v in obj.center_m)
+    operator = trial_operator(seed, config)
+    conditions = dict(object_center_m=tuple(float(v) for v in obj.center_m),
+                      object_yaw_deg=math.degrees(obj.yaw_rad), **operator.as_dict())
     gripper = arm.gripper
     try:
-        demo = make_demonstration(model, config.glove_camera, setup, G, open_aperture, rng, config.plan)
+        demo = make_demonstration(model, config.glove_camera, setup, G, open_aperture, rng, config.plan,
+                                  operator=operator)
         track, render_s, track_s = track_demonstration(demo, model, config.glove_camera,
                                                        config.render_options, int(seed), config.vision)
         desired = desired_from_track(track, model, setup, (gripper.aperture_min_m, gripper.aperture_max_m),
                                      config.glove_camera)
     except (HandPostureError, RobotsError, ServoError) as exc:
         return [TrialRecord(r, None, (), None, None, scene)
-                for r in _failed(seed, config.feature_sets, str(exc), object_center_m=centre)]
+                for r in _failed(seed, config.feature_sets, str(exc), **conditions)]
     ok_rate = float(np.mean([f.ok for f in track]))
     records = []
     for fs in config.feature_sets:
         start = time.perf_counter()
-        common = dict(seed=int(seed), feature_set=fs, object_center_m=centre, track_ok_rate=ok_rate,
-                      render_s=render_s, track_s=track_s)
+        common = dict(seed=int(seed), feature_set=fs, track_ok_rate=ok_rate, render_s=render_s,
+                      track_s=track_s, **conditions)
         try:
             log = servo_desired(desired, arm, scene, fs, config, seed=int(seed))
         except (RobotsError, ServoError) as exc:

@@ -11,7 +11,10 @@ wrist is then ``R_wrist = R_cam R_h^T``, ``t_wrist = p_cam - R_wrist g_h``, so t
 
 The motion: from a start pose above the grasp (offset against the approach and to the side, turned
 about the approach), a minimum-jerk reach to the grasp pose with an open pinch, a pause, the pinch
-closing with the wrist held still (the desired TCP pose then follows the fingers), a hold. The
+closing with the wrist held still (the desired TCP pose then follows the fingers), a hold. An
+:class:`~servo.teleop.operator.OperatorStyle` changes how it is performed: the reach and closing at
+another speed, a hesitation on the way, and tremor of the wrist throughout (which the desired TCP
+pose then carries too: the robot is asked to follow the hand as it is). The
 demonstration is then rendered by the project's glove renderer and tracked by the tracker: the grasp
 trials run the whole vision chain.
 """
@@ -33,6 +36,7 @@ from ..errors import DesiredTrajectoryError
 from .desired import min_jerk
 from .grasp import grasp_frame
 from .mapping import ServoSetup, rotation_xyz_deg
+from .operator import OperatorStyle, reach_profile, timed_plan, tremor_m
 
 
 @dataclass(frozen=True)
@@ -110,7 +114,7 @@ def hand_grasp_frames(model: HandModel, angles_rad: np.ndarray) -> tuple[np.ndar
 def make_demonstration(model: HandModel, hand_camera: PinholeCamera, setup: ServoSetup,
                        grasp_transform_tcp_to_world: np.ndarray, open_aperture_m: float,
                        rng: np.random.Generator, plan: DemonstrationPlan | None = None,
-                       margin_px: float = 8.0) -> Demonstration:
+                       margin_px: float = 8.0, operator: OperatorStyle | None = None) -> Demonstration:
     """A seeded demonstration reaching the grasp pose with an open pinch, then closing it.
 
     Parameters
@@ -119,6 +123,8 @@ def make_demonstration(model: HandModel, hand_camera: PinholeCamera, setup: Serv
         The TCP pose the robot should reach (4, 4), robot world.
     open_aperture_m:
         Gripper aperture commanded during the reach (the pinch's gap maps onto it).
+    operator:
+        How the operator performs ``plan`` (None: exactly as planned, no tremor).
 
     Raises
     ------
@@ -126,7 +132,8 @@ def make_demonstration(model: HandModel, hand_camera: PinholeCamera, setup: Serv
         If the hand would leave the glove camera's view or pass behind it (the message says which
         frames and what to change).
     """
-    plan = plan or DemonstrationPlan()
+    operator = operator or OperatorStyle()
+    plan = timed_plan(plan or DemonstrationPlan(), operator)
     G = np.asarray(grasp_transform_tcp_to_world, dtype=float)
     n = max(2, int(round(plan.duration_s * plan.fps)))
     t = np.arange(n) / plan.fps
@@ -148,7 +155,7 @@ def make_demonstration(model: HandModel, hand_camera: PinholeCamera, setup: Serv
     for scale in START_SCALES:
         try:
             return _demonstration(model, hand_camera, setup, G, q, t, G[:3, 3] + scale * offset,
-                                  G[:3, :3] @ rotation_xyz_deg(scale * turn_deg), plan, margin_px)
+                                  G[:3, :3] @ rotation_xyz_deg(scale * turn_deg), plan, margin_px, operator)
         except DesiredTrajectoryError as exc:
             error = exc
     raise error
@@ -160,10 +167,10 @@ START_SCALES = (1.0, 0.6, 0.3)
 
 def _demonstration(model: HandModel, hand_camera: PinholeCamera, setup: ServoSetup, G: np.ndarray,
                    q: np.ndarray, t: np.ndarray, start_p: np.ndarray, start_R: np.ndarray,
-                   plan: DemonstrationPlan, margin_px: float) -> Demonstration:
+                   plan: DemonstrationPlan, margin_px: float, operator: OperatorStyle) -> Demonstration:
     """The demonstration from a given start pose (see :func:`make_demonstration`)."""
     n = t.size
-    reach = min_jerk(t / plan.reach_s)
+    reach = reach_profile(t, plan.reach_s, operator)
     T = np.tile(np.eye(4), (n, 1, 1))
     T[:, :3, 3] = start_p + reach[:, None] * (G[:3, 3] - start_p)
     T[:, :3, :3] = slerp(start_R, G[:3, :3], reach)
@@ -185,6 +192,11 @@ def _demonstration(model: HandModel, hand_camera: PinholeCamera, setup: ServoSet
         p_cam_c = np.einsum("nij,nj->ni", R_wrist[k_close:], g_h[k_close:]) + t_wrist[k_close:]
         T[k_close:, :3, :3] = R_map @ R_cam_c
         T[k_close:, :3, 3] = p_cam_c @ M[:3, :3].T + M[:3, 3]
+    if operator.tremor_m > 0:
+        # The hand trembles: the wrist, and with it the TCP pose it commands, moves by d(t).
+        shake = tremor_m(t, operator)
+        t_wrist = t_wrist + shake
+        T[:, :3, 3] += shake @ M[:3, :3].T
     fingers, markers = hand_points_camera(model, R_wrist, t_wrist, q)
     pts = np.concatenate([fingers.reshape(n, -1, 3), markers], axis=1)
     behind = np.flatnonzero(np.any(pts[..., 2] <= 0.05, axis=1))

@@ -106,7 +106,9 @@ class ArmView:
 
         node = self.vis[f"{self.path}/{name}"]
         node.set_object(g.Box(box.size_m.tolist()), material(rgb))
-        node.set_transform(translation(box.center_m))
+        pose = translation(box.center_m)
+        pose[:3, :3] = box.rotation
+        node.set_transform(pose)
 
     def _camera(self, camera: PinholeCamera) -> None:
         import meshcat.geometry as g
