@@ -5,7 +5,6 @@ from __future__ import annotations
 import math
 
 import numpy as np
-import pytest
 
 from handposture.model import load_hand_model
 from servo.live.causal_desired import CausalDesiredGrasp
@@ -25,39 +24,28 @@ def _weighted_mean(times, weights, values, k, tau):
 
 
 def test_hand_smoothing_is_the_exponentially_weighted_mean_of_the_frames_seen():
-    """Point: sum_j w_j e^{-(t_k - t_j)/tau} z_j / sum_j w_j e^{-(t_k - t_j)/tau}; gap: the direction of
-    that mean over tau_axis with the length of the short one (the axis-hold gap length kept above it)."""
+    """Point and gap: sum_j w_j e^{-(t_k - t_j)/tau} z_j / sum_j w_j e^{-(t_k - t_j)/tau} (the gaps are
+    kept above the axis hold's gap here)."""
     setup = load_setup(None)
     est = CausalDesiredGrasp(load_hand_model(), setup, (0.0, 0.08))
     rng = np.random.default_rng(4)
     grasps = _grasps(rng, 25)
     times = np.cumsum(rng.uniform(0.02, 0.05, 25))
-    tau, tau_axis = setup.hand_smoothing_s, setup.axis_smoothing_s
-    assert tau_axis > tau > 0
+    tau = setup.hand_smoothing_s
+    assert tau > 0
     weights = [g.weight for g in grasps]
     for k, (g, t) in enumerate(zip(grasps, times, strict=True)):
         out = est._smooth_hand(g, float(t))
-        np.testing.assert_allclose(out.point_hand_m, _weighted_mean(times, weights,
-                                                                   [h.point_hand_m for h in grasps], k, tau),
-                                   atol=1e-12)
-        gaps = [h.gap_hand_m for h in grasps]
-        short = _weighted_mean(times, weights, gaps, k, tau)
-        long = _weighted_mean(times, weights, gaps, k, tau_axis)
-        np.testing.assert_allclose(out.gap_hand_m, long / np.linalg.norm(long) * np.linalg.norm(short),
-                                   atol=1e-12)
+        for name in ("point_hand_m", "gap_hand_m"):
+            expected = _weighted_mean(times, weights, [getattr(h, name) for h in grasps], k, tau)
+            np.testing.assert_allclose(getattr(out, name), expected, atol=1e-12)
 
 
-def test_a_wrong_first_axis_is_outweighed_by_the_next_frames():
-    """The first frame does not stand for a long history: after one more frame it weighs about half."""
+def test_a_fused_gap_gives_the_direction_and_the_frame_its_length():
     est = CausalDesiredGrasp(load_hand_model(), load_setup(None), (0.0, 0.08))
-    wrong = HandGrasp(np.eye(3), np.zeros(3), np.zeros(3), np.array([0.06, 0.0, 0.0]), 1.0)
-    right = HandGrasp(np.eye(3), np.zeros(3), np.zeros(3), np.array([0.0, 0.06, 0.0]), 1.0)
-    est._smooth_hand(wrong, 0.0)
-    out = est._smooth_hand(right, 1 / 30)
-    angle = math.degrees(math.atan2(out.gap_hand_m[0], out.gap_hand_m[1]))
-    assert angle == pytest.approx(math.degrees(math.atan(math.exp(-1 / 30 / est.setup.axis_smoothing_s))),
-                                  abs=1e-9)
-    assert 40 < angle < 45
+    g = HandGrasp(np.eye(3), np.zeros(3), np.zeros(3), np.array([0.06, 0.0, 0.0]), 1.0)
+    out = est._smooth_hand(g, 0.0, fused_gap=np.array([0.0, 0.2, 0.0]))
+    np.testing.assert_allclose(out.gap_hand_m, [0.0, 0.06, 0.0], atol=1e-12)
 
 
 def test_relative_mapping_ties_the_first_sample_to_the_anchor_and_keeps_the_motion():

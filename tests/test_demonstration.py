@@ -30,8 +30,8 @@ def _truth_frames(model, seq):
 
 @pytest.mark.parametrize("seed", [0, 1])
 def test_demonstration_maps_back_onto_the_desired_poses(model, seed):
-    # The exact inverse: no smoothing of the grasp geometry, no holding of the closing axis.
-    setup = replace(load_setup(), hand_smoothing_s=0.0, axis_min_gap_m=0.0)
+    # The exact inverse: no smoothing or fusion of the grasp geometry, no holding of the closing axis.
+    setup = replace(load_setup(), hand_smoothing_s=0.0, axis_min_gap_m=0.0, axis_smoothing_s=0.0)
     G = _grasp(0.5, 0.05 * seed)
     demo = make_demonstration(model, CAM, setup, G, 0.07, np.random.default_rng(seed))
     desired = desired_from_track(_truth_frames(model, demo.sequence), model, setup, (0.0, 0.08), CAM)

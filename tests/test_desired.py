@@ -162,8 +162,8 @@ def test_hand_frame_smoothing_removes_tip_depth_noise(model):
         pts[1, 3] += rng.normal(0.0, 0.012) * ray
         frames.append(TrackFrame(frame=k, time_s=f.time_s, ok=True, posture=f.posture, points_camera_m=pts,
                                  markers_camera_m=f.markers_camera_m))
-    # No jump detection here: compare the smoothing alone.
-    base = replace(load_setup(), max_speed_m_s=100.0, max_angular_speed_rad_s=1000.0)
+    # No jump detection and no tip fusion here: compare the short smoothing alone.
+    base = replace(load_setup(), max_speed_m_s=100.0, max_angular_speed_rad_s=1000.0, axis_smoothing_s=0.0)
     truth = desired_from_track(clean, model, base, APERTURE)
     raw = desired_from_track(frames, model, replace(base, hand_smoothing_s=0.0), APERTURE)
     smooth = desired_from_track(frames, model, replace(base, hand_smoothing_s=0.15), APERTURE)

@@ -1,5 +1,8 @@
 """Pinned outcomes of a short deterministic trial run (perfect tracking, so no rendering): the numbers
-were recorded from the flat ``servo`` package before it became sub-packages, and must not move.
+were recorded from the flat ``servo`` package before it became sub-packages, and re-recorded once
+since, when the closing axis came to be taken from the fused tips (:mod:`servo.teleop.tip_fusion`:
+the 3-point axis errors went from 1.8 and 3.0 to 0.4 and 0.8 degrees, the outcomes stayed); they must
+not move otherwise.
 
 A change in the controller, the desired trajectory, the demonstration or the grasp judgement that
 alters the maths shows here first; a change that only moves code leaves every number bit-identical
@@ -17,16 +20,16 @@ from servo.experiments.trials import run_trials
 #: (seed, feature set) -> success, reason, lateral error (mm), axis error (deg), bracket margin (mm),
 #: feature error RMS (px), position error RMS (mm).
 PINNED = {
-    (0, "2"): (False, "TCP 48.0 mm aside of the grasp point; TCP 31.3 mm off along the approach",
-               48.00974340547987, 6.517068390135093, 1.2166491409560733, 0.9813208517531535,
-               47.547970861881),
-    (0, "3"): (True, None, 0.37132727148669886, 1.7718872090217876, 12.345354369819084,
-               0.9026798998565262, 3.031996076675018),
-    (1, "2"): (False, "TCP 69.1 mm aside of the grasp point; TCP 19.6 mm off along the approach",
-               69.11017458283702, 1.112529428481727, 8.410390161563766, 0.9921361786050282,
-               48.58433348626526),
-    (1, "3"): (True, None, 4.260635796615897, 2.9930824976419155, 10.778962965836678,
-               0.9800831149247423, 3.4200286077641406),
+    (0, "2"): (False, "TCP 50.1 mm aside of the grasp point; TCP 30.1 mm off along the approach",
+               50.13462044475947, 6.127528195365339, 3.674824294341784, 0.9844096241313094,
+               47.68042107214857),
+    (0, "3"): (True, None, 0.4849646123724072, 0.43136971843949085, 12.484942063911465,
+               0.9064407284075969, 3.0565693069842395),
+    (1, "2"): (False, "TCP 65.9 mm aside of the grasp point; TCP 20.8 mm off along the approach",
+               65.94760894739338, 0.46108356790002947, 10.402542674665737, 0.9951269586775896,
+               47.40261565284069),
+    (1, "3"): (True, None, 4.541922654237418, 0.8008418013604446, 11.033427680042822,
+               0.9834756294285375, 3.4253038334664097),
 }
 
 

@@ -16,12 +16,12 @@ at time ``t_k``:
    Before smoothing, the **closing axis is held** while the tips are closer than ``axis_min_gap_m``
    (the direction of the last wider frame, with the frame's own gap length); offline,
    :func:`servo.teleop.grasp.hold_closing_axis` holds that frame's grasp point and wrist pose too.
-2. **Closing axis over a longer window**: as offline (``axis_smoothing_s`` of the setup), the gap's
-   direction is that of a second exponential average of the gaps with the time constant
-   ``tau_axis = axis_smoothing_s``, its length that of the short one. A pinch's direction is held
-   while the wrist moves, and each viewpoint errs along another line of sight: averaged longer, the
-   tips' depth errors cancel (without it, the live closing axis swung by tens of degrees a second and
-   its image rate drove the arm off the three points' pose).
+2. **Closing axis from the fused tips**: as offline, the gap's direction is that of the thumb and
+   index tips fused in the hand frame over the frames seen so far, weighted by their uncertainty
+   along and across their lines of sight (:class:`servo.teleop.tip_fusion.TipFusion`, time constant
+   ``axis_smoothing_s``), its length that of the short average. A pinch is held while the wrist
+   moves, and the frames' lines of sight triangulate the tips (without it, the live closing axis swung
+   by tens of degrees a second and its image rate drove the arm off the three points' pose).
 3. **Grasp pose in the robot world** by the setup's mapping
    (:func:`servo.teleop.grasp.grasp_sample_from_hand`): ``z_k = (p_k, R_k, a_k)``.
 4. **Alpha-beta filter** on position, rotation and aperture, with rate states ``(v, ω, ȧ)``:
@@ -52,6 +52,7 @@ from handposture.track import TrackFrame
 from ..teleop.clutch import clutch_pose
 from ..teleop.grasp import GraspSample, HandGrasp, grasp_sample_from_hand, hand_grasp
 from ..teleop.mapping import ServoSetup
+from ..teleop.tip_fusion import TipFusion
 
 #: Alpha of the alpha-beta filter (share of the innovation taken by the value).
 ALPHA = 0.5
@@ -150,7 +151,7 @@ class CausalDesiredGrasp:
         self._engaged: tuple[np.ndarray, np.ndarray] | None = None  # the clutch's (p_k, R_k)
         self.state: DesiredState | None = None
         self._short: tuple[np.ndarray, float] | None = None  # weighted sums of (point, gap), weights
-        self._long: tuple[np.ndarray, float] | None = None   # the same of the gap, over tau_axis
+        self._fusion = TipFusion(setup.axis_smoothing_s) if setup.axis_smoothing_s > 0 else None
         self._wide_direction: np.ndarray | None = None
         self._t_hand: float | None = None
         self.tracked = 0
@@ -167,12 +168,16 @@ class CausalDesiredGrasp:
             return gap
         return gap if self._wide_direction is None else self._wide_direction * length
 
-    def _smooth_hand(self, g: HandGrasp, t_s: float) -> HandGrasp:
-        """Steps 1 and 2: closing axis held, then the exponentially weighted means of the module
-        docstring in the hand frame; the gap's direction over the longer ``axis_smoothing_s`` (as
-        offline), its length over the short one."""
-        raw_gap = self._hold_axis(np.asarray(g.gap_hand_m, float))
-        tau, tau_axis = self.setup.hand_smoothing_s, self.setup.axis_smoothing_s
+    def _smooth_hand(self, g: HandGrasp, t_s: float, fused_gap: np.ndarray | None = None) -> HandGrasp:
+        """Steps 1 and 2: the gap turned to the fused tips' direction (``fused_gap``, as offline),
+        the closing axis held, then the exponentially weighted means of the module docstring in the
+        hand frame, the gap's direction kept."""
+        gap0 = np.asarray(g.gap_hand_m, float)
+        n = 0.0 if fused_gap is None else float(np.linalg.norm(fused_gap))
+        if n > 1e-9:
+            gap0 = fused_gap / n * float(np.linalg.norm(gap0))
+        raw_gap = self._hold_axis(gap0)
+        tau = self.setup.hand_smoothing_s
         if tau <= 0:
             return HandGrasp(g.rotation, g.translation_m, g.point_hand_m.copy(), raw_gap, g.weight)
         elapsed = 0.0 if self._t_hand is None else max(t_s - self._t_hand, 0.0)
@@ -180,21 +185,21 @@ class CausalDesiredGrasp:
         stacked = np.concatenate([g.point_hand_m, raw_gap])
         self._short = _decayed_sum(self._short, elapsed, tau, g.weight, stacked)
         point, gap = np.split(self._short[0] / self._short[1], 2)
-        if tau_axis > tau:
-            self._long = _decayed_sum(self._long, elapsed, tau_axis, g.weight, raw_gap)
-            axis = self._long[0] / self._long[1]
-            norm = float(np.linalg.norm(axis))
+        if n > 1e-9:
+            norm = float(np.linalg.norm(raw_gap))
             if norm > 1e-9:
-                gap = axis / norm * float(np.linalg.norm(gap))
+                gap = raw_gap / norm * float(np.linalg.norm(gap))
         return HandGrasp(g.rotation, g.translation_m, point, gap, g.weight)
 
     def sample(self, frame: TrackFrame, t_s: float) -> GraspSample | None:
         """Steps 1-3 for one frame: its desired gripper state before the alpha-beta filter, or None."""
+        tips = None if self._fusion is None else self._fusion.update(frame, t_s)
         g = hand_grasp(frame)
         if g is None:
             return None
-        return self.clutched(grasp_sample_from_hand(self._smooth_hand(g, t_s), self.model, self.setup,
-                                                    self.mapping, self.aperture_range_m))
+        g = self._smooth_hand(g, t_s, None if tips is None else tips[1] - tips[0])
+        return self.clutched(grasp_sample_from_hand(g, self.model, self.setup, self.mapping,
+                                                    self.aperture_range_m))
 
     def clutched(self, z: GraspSample | None) -> GraspSample | None:
         """``z`` through the relative mapping when there is an anchor (the clutch engages on the first

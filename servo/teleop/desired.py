@@ -4,7 +4,9 @@ The grasp of each frame is that of :mod:`servo.teleop.grasp`: for each tracked f
 camera frame, with thumb tip ``m_T`` and index tip ``m_I``:
 
 * grasp point (the TCP origin): ``p = (m_T + m_I) / 2``;
-* closing axis (TCP y, the direction the fingers move along): ``y = (m_I - m_T) / |m_I - m_T|``;
+* closing axis (TCP y, the direction the fingers move along): ``y = (m_I - m_T) / |m_I - m_T|``,
+  with the direction of the tips fused over the past frames in the hand frame by their uncertainty
+  (:mod:`servo.teleop.tip_fusion`, time constant ``axis_smoothing_s``) rather than each frame's own;
   while the tips are closer than the setup's ``axis_min_gap_m`` the whole grasp pose is held at its
   last value and only the aperture follows (a closing pinch has no axis);
 * approach axis (TCP z): the palm normal ``Y_hand`` (the wrist rotation's second column, pointing out
@@ -43,6 +45,7 @@ from handposture.values import frozen_array
 from ..errors import DesiredTrajectoryError
 from .grasp import GraspSample, grasp_sample_from_hand, hand_grasp, hold_closing_axis, smooth_hand_grasps
 from .mapping import ServoSetup
+from .tip_fusion import fused_gaps, with_fused_axes
 
 #: Labels of where each desired sample came from.
 SOURCES = ("tracked", "bridged", "held")
@@ -226,8 +229,11 @@ def desired_from_track(frames: Sequence[TrackFrame], model: HandModel, setup: Se
     """
     times = _frame_times(frames, check_timing)
     mapping = setup.transform_handcam_to_robot(hand_camera)
-    grasps = hold_closing_axis([hand_grasp(f) for f in frames], setup.axis_min_gap_m)
-    grasps = smooth_hand_grasps(times, grasps, setup.hand_smoothing_s, setup.axis_smoothing_s)
+    grasps = [hand_grasp(f) for f in frames]
+    if setup.axis_smoothing_s > 0:
+        grasps = with_fused_axes(grasps, fused_gaps(frames, times, setup.axis_smoothing_s))
+    grasps = hold_closing_axis(grasps, setup.axis_min_gap_m)
+    grasps = smooth_hand_grasps(times, grasps, setup.hand_smoothing_s)
     samples = [None if g is None else grasp_sample_from_hand(g, model, setup, mapping, aperture_range_m)
                for g in grasps]
     good = [i for i, s in enumerate(samples) if s is not None]

@@ -73,8 +73,8 @@ class ServoSetup:
         Below this distance between the thumb and index tip centres the closing axis is held
         (:func:`servo.teleop.desired.hold_closing_axis`); 0 for never.
     axis_smoothing_s:
-        Standard deviation (seconds) of the longer average of the closing axis' direction
-        (:func:`servo.teleop.desired.smooth_hand_grasps`); at most ``hand_smoothing_s`` for none.
+        Time constant (seconds) of the causal fusion of the thumb and index tips that gives the
+        closing axis' direction (:mod:`servo.teleop.tip_fusion`); 0 for each frame's own tips.
     hand_camera_target_m:
         Where the operator shows the grasp, operator's world (the default pose looks at it).
     hand_camera_position_range_m, hand_camera_aim_range_deg:

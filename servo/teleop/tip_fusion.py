@@ -1,0 +1,130 @@
+"""The thumb and index tips fused over time in the hand frame, weighted by their uncertainty.
+
+A tracked tip is well placed across its line of sight and poorly along it (one image cue: the
+tracker's ``tip_sigma_m`` gives both standard deviations). Held still in the hand, as a pinch is while
+the operator reaches, a tip is seen along another line of sight in each frame as the wrist turns, so
+the frames together triangulate it. Per frame ``k`` and tip, with ``x_k`` the tracked tip in the hand
+frame (``R_k^T (p_k - t_k)``), ``d_k`` its line of sight in the hand frame (``R_k^T p_k / |p_k|``) and
+``(s_a, s_c)`` its standard deviations along and across it,
+
+.. math::
+
+    \\Lambda_k = \\frac{d_k d_k^T}{s_a^2} + \\frac{I - d_k d_k^T}{\\max(s_c, c_0)^2}, \\qquad
+    \\hat x = \\Big(\\sum_k w_k \\Lambda_k\\Big)^{-1} \\sum_k w_k \\Lambda_k x_k,
+
+the information-weighted (least-squares) estimate of a fixed point. ``c_0`` (:data:`ACROSS_FLOOR_M`)
+is the error the wrist pose adds across the line of sight in the hand frame. The weights forget
+the past causally, ``w_k = w_k^0 e^{-(t - t_k) / tau}`` (``w^0`` :data:`servo.teleop.grasp.OCCLUDED_WEIGHT`
+for a tip the tracker inferred rather than saw), so the same recursion serves a recorded track and
+the live loop: ``A <- e^{-dt/tau} A + w^0 Lambda``, ``b <- e^{-dt/tau} b + w^0 Lambda x``,
+``x_hat = A^{-1} b``.
+
+The closing axis is the direction from the fused thumb to the fused index tip: the difference of two
+depth-ambiguous points is never taken frame by frame.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from handposture.track import TrackFrame
+
+from .grasp import OCCLUDED_WEIGHT, HandGrasp
+
+#: Least standard deviation across a line of sight in the hand frame: the wrist's rotation error
+#: (about half a degree) at the tips' 0.1 m from the wrist, metres.
+ACROSS_FLOOR_M = 0.001
+
+#: Standard deviations (along, across) of a tip whose track states none (a track from another
+#: tracker, or the truth), metres.
+DEFAULT_SIGMA_M = (0.02, 0.002)
+
+_FINGERS = ("thumb", "index")
+
+
+def tip_information(frame: TrackFrame, finger: int) -> tuple[np.ndarray, np.ndarray] | None:
+    """``(x (3,), Lambda (3, 3))``: tip ``finger`` (0 thumb, 1 index) of ``frame`` in the hand frame and
+    its information matrix (module docstring); None when the frame has no usable posture."""
+    if not frame.ok or frame.points_camera_m is None or frame.posture is None:
+        return None
+    R, t = frame.posture.wrist.rotation, frame.posture.wrist.translation_m
+    p = np.asarray(frame.points_camera_m[finger, 3], float)
+    depth = float(np.linalg.norm(p))
+    if not (np.all(np.isfinite(p)) and depth > 0):
+        return None
+    d = R.T @ (p / depth)
+    along, across = DEFAULT_SIGMA_M if frame.tip_sigma_m is None else frame.tip_sigma_m[finger]
+    along, across = max(float(along), ACROSS_FLOOR_M), max(float(across), ACROSS_FLOOR_M)
+    dd = np.outer(d, d)
+    return R.T @ (p - t), dd / along ** 2 + (np.eye(3) - dd) / across ** 2
+
+
+class TipFusion:
+    """The causal fusion of the module docstring, for the thumb and the index tip.
+
+    Parameters
+    ----------
+    tau_s:
+        Time constant of the forgetting, seconds (> 0).
+    """
+
+    def __init__(self, tau_s: float):
+        if not (math.isfinite(tau_s) and tau_s > 0):
+            raise ValueError(f"tip fusion: tau_s must be positive, got {tau_s}")
+        self.tau_s = float(tau_s)
+        self.reset()
+
+    def reset(self) -> None:
+        self._A = np.zeros((2, 3, 3))
+        self._b = np.zeros((2, 3))
+        self._t: float | None = None
+
+    def update(self, frame: TrackFrame, t_s: float) -> np.ndarray | None:
+        """Add one frame; returns the fused tips (2, 3) in the hand frame (thumb, index), or None
+        while a tip has no information yet. A frame without a usable posture only ages the past."""
+        decay = 1.0 if self._t is None else math.exp(-max(t_s - self._t, 0.0) / self.tau_s)
+        self._A *= decay
+        self._b *= decay
+        self._t = float(t_s)
+        for k, name in enumerate(_FINGERS):
+            info = tip_information(frame, k)
+            if info is None:
+                continue
+            x, L = info
+            w = OCCLUDED_WEIGHT if name in frame.occluded else 1.0
+            self._A[k] += w * L
+            self._b[k] += w * (L @ x)
+        return self.estimate()
+
+    def estimate(self) -> np.ndarray | None:
+        """The fused tips (2, 3), or None while a tip has no information."""
+        if not np.all(np.trace(self._A, axis1=1, axis2=2) > 0):
+            return None
+        return np.linalg.solve(self._A, self._b[..., None])[..., 0]
+
+
+def fused_gaps(frames, times_s: np.ndarray, tau_s: float) -> list[np.ndarray | None]:
+    """The fused thumb-to-index vector (3,) in the hand frame at each frame (causal), None where no
+    fusion exists yet or the frame has no usable posture."""
+    fusion = TipFusion(tau_s)
+    out: list[np.ndarray | None] = []
+    for frame, t in zip(frames, times_s, strict=True):
+        tips = fusion.update(frame, float(t))
+        usable = frame.ok and frame.posture is not None and frame.points_camera_m is not None
+        out.append(None if tips is None or not usable else tips[1] - tips[0])
+    return out
+
+
+def with_fused_axes(grasps: list[HandGrasp | None], gaps: list[np.ndarray | None]) -> list[HandGrasp | None]:
+    """``grasps`` with each gap turned to the fused direction (:func:`fused_gaps`), its length kept
+    (the aperture follows the frame's own pinch)."""
+    out = list(grasps)
+    for i, (g, fused) in enumerate(zip(grasps, gaps, strict=True)):
+        n = 0.0 if fused is None else float(np.linalg.norm(fused))
+        if g is None or n < 1e-9:
+            continue
+        length = float(np.linalg.norm(g.gap_hand_m))
+        out[i] = HandGrasp(g.rotation, g.translation_m, g.point_hand_m, fused / n * length, g.weight)
+    return out

@@ -1,0 +1,120 @@
+"""The thumb and index tips fused in the hand frame: the recursion against the batch least squares,
+triangulation of a still pinch, and the closing axis it gives the desired trajectory."""
+
+from __future__ import annotations
+
+import math
+from dataclasses import replace
+
+import numpy as np
+import pytest
+
+from handposture import so3
+from handposture.posture import HandPosture, WristPose
+from handposture.track import TrackFrame
+from servo.teleop.demonstration import make_demonstration
+from servo.teleop.desired import desired_from_track
+from servo.teleop.mapping import load_setup
+from servo.teleop.tip_fusion import ACROSS_FLOOR_M, TipFusion, fused_gaps
+from tests.test_demonstration import CAM, _grasp
+
+
+def _frame(k, R, t, tips_hand, sigma, occluded=(), shift_along_m=(0.0, 0.0)):
+    """A frame whose thumb and index tips are ``tips_hand`` (2, 3), each moved along its camera line
+    of sight by ``shift_along_m``."""
+    pts = np.zeros((5, 4, 3))
+    pts[:, :, 2] = 0.5
+    for i in range(2):
+        p = R @ tips_hand[i] + t
+        pts[i, 3] = p + shift_along_m[i] * p / np.linalg.norm(p)
+    sig = np.full((5, 2), 0.03)
+    sig[:2] = sigma
+    return TrackFrame(frame=k, time_s=k / 30, ok=True, posture=HandPosture(WristPose(R, t), np.zeros((5, 3))),
+                      points_camera_m=pts, tip_sigma_m=sig, occluded=tuple(occluded))
+
+
+def _information_camera(frame, i):
+    """Lambda of tip ``i`` built in the camera frame, then turned into the hand frame."""
+    R = frame.posture.wrist.rotation
+    p = frame.points_camera_m[i, 3]
+    d = p / np.linalg.norm(p)
+    a, c = (max(float(s), ACROSS_FLOOR_M) for s in frame.tip_sigma_m[i])
+    L_cam = np.outer(d, d) / a ** 2 + (np.eye(3) - np.outer(d, d)) / c ** 2
+    return R.T @ L_cam @ R
+
+
+def test_the_recursion_is_the_batch_information_weighted_least_squares():
+    rng = np.random.default_rng(7)
+    frames = []
+    for k in range(20):
+        R = so3.exp(rng.normal(0, 0.3, 3))
+        t = np.array([0.0, 0.0, 0.6]) + rng.normal(0, 0.05, 3)
+        tips = rng.normal(0, 0.05, (2, 3))
+        sigma = rng.uniform([0.005, 0.0002], [0.03, 0.003], (2, 2))
+        frames.append(_frame(k, R, t, tips, sigma, occluded=("index",) if k % 5 == 2 else ()))
+    tau = 0.4
+    fusion = TipFusion(tau)
+    for k, f in enumerate(frames):
+        got = fusion.update(f, f.time_s)
+        for i, name in enumerate(("thumb", "index")):
+            A, b = np.zeros((3, 3)), np.zeros(3)
+            for g in frames[: k + 1]:
+                w = math.exp(-(f.time_s - g.time_s) / tau) * (0.1 if name in g.occluded else 1.0)
+                R, t = g.posture.wrist.rotation, g.posture.wrist.translation_m
+                L = _information_camera(g, i)
+                A += w * L
+                b += w * L @ (R.T @ (g.points_camera_m[i, 3] - t))
+            np.testing.assert_allclose(got[i], np.linalg.solve(A, b), rtol=1e-9, atol=1e-12)
+
+
+def test_a_still_pinch_seen_from_turning_views_is_triangulated():
+    """Each frame's tips are 25 mm too deep along their lines of sight (a biased depth, as a single
+    cue gives); the wrist turns by +-15 degrees: fused, the tips land within a few millimetres, where
+    their plain mean keeps the whole bias."""
+    tips = np.array([[0.02, -0.03, 0.06], [0.09, -0.04, 0.0]])
+    fusion, mean = TipFusion(10.0), []
+    for k in range(40):
+        angle = math.radians(15) * math.sin(2 * math.pi * k / 40)
+        R = so3.exp(np.array([0.0, angle, 0.5 * angle])) @ so3.exp(np.array([-1.2, 0.0, 0.0]))
+        f = _frame(k, R, np.array([0.0, 0.0, 0.6]), tips, [[0.02, 0.0005]] * 2, shift_along_m=(0.025, 0.025))
+        fused = fusion.update(f, f.time_s)
+        mean.append([R.T @ (f.points_camera_m[i, 3] - f.posture.wrist.translation_m) for i in range(2)])
+    assert np.max(np.linalg.norm(fused - tips, axis=1)) < 0.004
+    assert np.min(np.linalg.norm(np.mean(mean, axis=0) - tips, axis=1)) > 0.02
+
+
+@pytest.mark.parametrize("seed", [0, 1, 2])
+def test_the_desired_closing_axis_comes_from_the_fused_tips(model, seed):
+    """A demonstration whose tracked index tip is 25 mm too deep along its line of sight in every
+    frame: the desired closing axis before closing is much nearer the true one with the fusion than
+    from each frame's own tips (about 19 degrees off)."""
+    setup = load_setup()
+    demo = make_demonstration(model, CAM, setup, _grasp(0.5, 0.0), 0.07, np.random.default_rng(seed))
+    seq = demo.sequence
+    fingers, markers = seq.points_camera(model)
+    frames = []
+    for i in range(len(seq)):
+        pts = fingers[i].copy()
+        pts[1, 3] += 0.025 * pts[1, 3] / np.linalg.norm(pts[1, 3])
+        sig = np.tile([0.02, 0.0005], (5, 1))
+        frames.append(TrackFrame(frame=i, time_s=seq.time_s(i), ok=True, posture=seq.posture(i),
+                                 points_camera_m=pts, markers_camera_m=markers[i], tip_sigma_m=sig))
+    k = int(np.searchsorted([f.time_s for f in frames], demo.closing_time_s)) - 1
+    truth_axis = demo.transform_tcp_to_world[k, :3, 1]
+
+    def axis_error_deg(s):
+        desired = desired_from_track(frames, model, s, (0.0, 0.08), CAM)
+        return math.degrees(math.acos(min(1.0, abs(float(desired.rotations[k][:, 1] @ truth_axis)))))
+
+    fused, single = axis_error_deg(setup), axis_error_deg(replace(setup, axis_smoothing_s=0.0))
+    assert single > 3.0
+    assert fused < 0.6 * single
+    gaps = fused_gaps(frames, np.array([f.time_s for f in frames]), setup.axis_smoothing_s)
+    assert all(g is not None for g in gaps)
+
+
+def test_a_frame_without_posture_only_ages_the_past():
+    fusion = TipFusion(0.5)
+    assert fusion.update(TrackFrame(frame=0, time_s=0.0, ok=False, reason="lost"), 0.0) is None
+    with pytest.raises(ValueError, match="tau_s"):
+        TipFusion(0.0)
