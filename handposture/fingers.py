@@ -14,7 +14,10 @@ plane at
 and the planar IK of :mod:`handposture.ik` gives ``q2`` from ``|S(q2)| = |(x - d0, y)|`` and
 ``q1 = atan2(y, x - d0) - arg S(q2)``. One cue gives two equations for three angles, so the
 candidates form a one-parameter family in ``q0``: it is sampled over the model's abduction range
-(all fingers and candidates at once, as arrays), and the candidate kept maximises
+(all fingers and candidates at once, as arrays) and, while tracking, also at the abductions whose
+plane meets the line of sight at depths spread evenly over the finger's reach
+(:meth:`FingerSolver.family_grid`: seen edge-on, a finger's whole reachable stretch lies within a
+sliver of abduction that an even grid steps over), and the candidate kept maximises
 
 .. math::
 
@@ -40,6 +43,10 @@ from .model import HandModel
 
 #: Fingers handled here, as indices into the model's finger list.
 PLANAR_FINGERS: tuple[int, ...] = (1, 2, 3, 4)
+
+#: Abductions added to the uniform grid per frame, at depths spread evenly along each line of sight
+#: (see :meth:`FingerSolver.family_grid`).
+DEPTH_SAMPLES = 16
 
 
 class FingerSolver(PlainFloatTail):
@@ -161,6 +168,39 @@ class FingerSolver(PlainFloatTail):
         q = np.stack([q0, q1, q2], axis=-1)
         return q, margin, lam
 
+    def family_grid(self, origin_hand: np.ndarray, dirs_hand: np.ndarray,
+                    extra_q0: np.ndarray | None = None) -> np.ndarray:
+        """Abductions (4, K + DEPTH_SAMPLES [+ 1]) to search, sorted per finger: the uniform grid
+        :attr:`q0_grid`, ``extra_q0`` (4,) if given (the prediction), and the abductions whose plane
+        passes through points spread evenly in depth along each line of sight.
+
+        The family's depth ``lambda(q0) = -n(q0).o / n(q0).d`` is singular where the finger plane
+        contains the line of sight (a finger seen edge-on): there the whole reachable stretch of the
+        line lies within a fraction of a degree of abduction, which a uniform grid can step over and
+        call the tip unreachable. A point ``P = o + lambda d`` lies in the plane of
+        ``q0 = atan2(-P_z, P_x)``; the depths are spread over the stretch of the line inside the
+        ball of radius ``d0 + r_max`` (the finger's reach) about the wrist centre, and the
+        abductions clipped to the limits.
+        """
+        grids = [self.q0_grid]
+        if extra_q0 is not None:
+            extra = np.asarray(extra_q0, float).reshape(4, 1)
+            grids.append(np.clip(extra, self.lower[:, :1], self.upper[:, :1]))
+        o = np.asarray(origin_hand, float)
+        d = np.asarray(dirs_hand, float)
+        reach = (self.d0 + self.r_max)[:, 0]
+        od = d @ o
+        disc = od * od - o @ o + reach * reach
+        half = np.sqrt(np.maximum(disc, 0.0))
+        near, far = np.maximum(-od - half, 1e-3), -od + half
+        s = (np.arange(DEPTH_SAMPLES) + 0.5) / DEPTH_SAMPLES
+        lam = near[:, None] + (far - near)[:, None] * s[None, :]
+        P = o + lam[..., None] * d[:, None, :]
+        q0 = np.arctan2(-P[..., 2], P[..., 0])
+        q0 = np.where(((disc > 0) & (far > near))[:, None], q0, self.rest_q0)
+        grids.append(np.clip(q0, self.lower[:, :1], self.upper[:, :1]))
+        return np.sort(np.concatenate(grids, axis=1), axis=1)
+
     # -------------------------------------------------------------- fit
     def fit(self, rotation: np.ndarray, translation_m: np.ndarray, rays_camera: np.ndarray,
             seen: np.ndarray, predicted_rad: np.ndarray | None = None) -> FingerFit:
@@ -207,9 +247,11 @@ class FingerSolver(PlainFloatTail):
         return score
 
     def fit_scored(self, rotation: np.ndarray, translation_m: np.ndarray, rays_camera: np.ndarray,
-                   seen: np.ndarray, score: np.ndarray, predicted_rad: np.ndarray | None = None) -> FingerFit:
+                   seen: np.ndarray, score: np.ndarray, predicted_rad: np.ndarray | None = None,
+                   q0_grid: np.ndarray | None = None) -> FingerFit:
         """Fit index..little at the abduction that maximises a given ``score`` (4, K) over
-        :attr:`q0_grid` (for instance a filter's log posterior), refined by a parabola through the
+        ``q0_grid`` (default :attr:`q0_grid`; any grid sorted per finger, e.g. :meth:`family_grid`)
+        (for instance a filter's log posterior), refined by a parabola through the
         best sample and its neighbours, then solved exactly. Other arguments as :meth:`fit`
         (``predicted_rad`` only fills the unseen rows)."""
         R = np.asarray(rotation, float)
@@ -225,9 +267,13 @@ class FingerSolver(PlainFloatTail):
         f0, fl, fr = score[rows, best], score[rows, bl], score[rows, br]
         denom = fl - 2 * f0 + fr
         inner = (best > 0) & (best < K - 1) & (denom < -1e-12)
-        with np.errstate(divide="ignore", invalid="ignore"):
-            off = np.where(inner, np.clip(0.5 * (fl - fr) / denom, -0.5, 0.5), 0.0)
-        q0 = self.q0_grid[rows, best] + off * (self.upper[:, 0] - self.lower[:, 0]) / (K - 1)
+        if q0_grid is None:
+            with np.errstate(divide="ignore", invalid="ignore"):
+                off = np.where(inner, np.clip(0.5 * (fl - fr) / denom, -0.5, 0.5), 0.0)
+            q0 = self.q0_grid[rows, best] + off * (self.upper[:, 0] - self.lower[:, 0]) / (K - 1)
+        else:
+            g = np.asarray(q0_grid, float)
+            q0 = _parabola_vertex(g[rows, bl], g[rows, best], g[rows, br], fl, f0, fr, inner)
         zero = np.zeros(4, int)
         return self._tail_arrays(origin, dirs, q0[:, None], np.zeros((4, 1)), zero, seen, pred)
 
@@ -290,3 +336,17 @@ class FingerSolver(PlainFloatTail):
     def tables_span(self) -> tuple[np.ndarray, np.ndarray]:
         """Per finger, the smallest and largest knuckle-to-tip distance ``|S|`` over the range."""
         return (np.array([t[0][0] for t in self.tables]), np.array([t[0][-1] for t in self.tables]))
+
+
+def _parabola_vertex(xl, x0, xr, fl, f0, fr, inner):
+    """Abscissa of the vertex of the parabola through ``(xl, fl), (x0, f0), (xr, fr)`` (unevenly
+    spaced), kept between the midpoints to the neighbours; ``x0`` where not ``inner`` or degenerate.
+    With ``a = x0 - xl`` and ``b = x0 - xr``:
+    ``x* = x0 - (a^2 (f0 - fr) - b^2 (f0 - fl)) / (2 (a (f0 - fr) - b (f0 - fl)))``."""
+    a, b = x0 - xl, x0 - xr
+    num = a * a * (f0 - fr) - b * b * (f0 - fl)
+    den = 2.0 * (a * (f0 - fr) - b * (f0 - fl))
+    ok = inner & (a > 1e-12) & (b < -1e-12) & (np.abs(den) > 1e-300)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        x = np.where(ok, x0 - num / np.where(ok, den, 1.0), x0)
+    return np.clip(x, (xl + x0) / 2, (x0 + xr) / 2)

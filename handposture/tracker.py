@@ -247,7 +247,9 @@ class HandTracker:
                      ) -> tuple[FingerFit, np.ndarray]:
         """index..little, and the standard deviation (4,) of each seen tip along its line of sight.
 
-        By the paper's rule with the prediction term (:meth:`FingerSolver.fit`), plus, for the
+        Over the abductions of :meth:`FingerSolver.family_grid` (the even grid, the prediction and
+        abductions spread in depth along each line of sight), by the paper's rule with the
+        prediction term (:meth:`FingerSolver.rule_score`), plus, for the
         fingers whose attachment direction was seen (``directions`` (4,), NaN where not), the
         agreement of each candidate's image direction from tip to distal joint with it
         (:mod:`handposture.finger_direction`); or by the filter over the families in time
@@ -256,21 +258,22 @@ class HandTracker:
         was seen (the rule is a choice, not a likelihood: it does not narrow it).
         """
         observed = directions is not None and bool(np.any(np.isfinite(directions) & seen))
-        grid = self.fingers.q0_grid
         origin = -(R.T @ t)
         dirs = np.where(seen[:, None], rays, np.array([0.0, 0.0, 1.0])) @ R
+        if self.family is not None:  # the filter's states are the fixed grid
+            grid = self.fingers.q0_grid
+        else:
+            grid = self.fingers.family_grid(origin, dirs, None if q_pred is None else q_pred[:, 0])
         cand, margin, lam = self.fingers.evaluate(origin, dirs, grid)
         loglik = self._direction_scores(R, t, cand, directions, seen) if observed else np.zeros(lam.shape)
         sigma = np.array([weighted_spread(lam[i], seen[i] & (margin[i] >= 0), loglik[i]) for i in range(4)])
-        if self.family is None and not observed:
-            return self.fingers.fit(R, t, rays, seen, q_pred), sigma
         if self.family is not None:
             if q_pred is None:
                 self.family.reset()
             score = self.family.update(cand, margin, seen)
-        else:
-            score = self.fingers.rule_score(grid, cand, margin, q_pred)
-        return self.fingers.fit_scored(R, t, rays, seen, score + loglik, q_pred), sigma
+            return self.fingers.fit_scored(R, t, rays, seen, score + loglik, q_pred), sigma
+        score = self.fingers.rule_score(grid, cand, margin, q_pred)
+        return self.fingers.fit_scored(R, t, rays, seen, score + loglik, q_pred, grid), sigma
 
     def _direction_scores(self, R: np.ndarray, t: np.ndarray, cand: np.ndarray,
                           directions: np.ndarray, seen: np.ndarray) -> np.ndarray:

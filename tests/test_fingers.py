@@ -109,3 +109,63 @@ def _grid_score(solver, origin, dirs, q0, pred):
         dq = (q - pred[:, None, :]) / solver.span[:, None, :]
         score = score - solver.prediction_weight * np.sum(dq * dq, axis=-1)
     return score, np.argmax(score, axis=1)
+
+
+def _edge_on_view(model, solver, q_index, distance_m=0.4):
+    """A camera whose line of sight to the index tip lies in the index finger's plane (seen edge-on),
+    looking at the tip from the back of the hand; returns ``(R, t, ray (4, 3), tip_hand (3,))``."""
+    from handposture.kinematics import finger_points_hand
+
+    tip = finger_points_hand(model.fingers[1], q_index[None])[0, 3]
+    q0 = float(q_index[0])
+    e = np.array([np.cos(q0), 0.0, -np.sin(q0)])
+    u = -0.8 * np.array([0.0, 1.0, 0.0]) + 0.6 * e  # in the plane spanned by Y and e(q0)
+    centre = tip + distance_m * u / np.linalg.norm(u)
+    z = (tip - centre) / np.linalg.norm(tip - centre)
+    x = np.cross([0.0, 0.0, 1.0], z)
+    x /= np.linalg.norm(x)
+    R = np.array([x, np.cross(z, x), z])  # rows: camera axes in the hand frame
+    t = -R @ centre
+    rays = np.tile([0.0, 0.0, 1.0], (4, 1))
+    rays[0] = R @ (tip - centre) / np.linalg.norm(tip - centre)
+    return R, t, rays, tip
+
+
+def test_an_edge_on_finger_is_reached_on_the_depth_spread_grid(model):
+    """With the finger plane containing the line of sight, its reachable stretch lies within a sliver
+    of abduction between two grid samples: the uniform grid calls the tip unreachable, the grid with
+    abductions spread in depth (family_grid) reaches it, and the fit lies on the line of sight."""
+    solver = FingerSolver(model)
+    lo, hi = solver.lower[0], solver.upper[0]
+    step = (hi[0] - lo[0]) / (solver.candidates - 1)
+    q_index = np.array([lo[0] + 12.4 * step, lo[1] + 0.4 * (hi[1] - lo[1]), lo[2] + 0.4 * (hi[2] - lo[2])])
+    R, t, rays, tip = _edge_on_view(model, solver, q_index)
+    seen = np.array([True, False, False, False])
+    origin, dirs = -(R.T @ t), rays @ R
+    _, margin_uniform, _ = solver.evaluate(origin, dirs, solver.q0_grid)
+    grid = solver.family_grid(origin, dirs)
+    assert grid.shape == (4, solver.candidates + 16) and np.all(np.diff(grid, axis=1) >= 0)
+    _, margin_depth, _ = solver.evaluate(origin, dirs, grid)
+    assert margin_uniform[0].max() < 0 < margin_depth[0].max()
+    cand, margin, _ = solver.evaluate(origin, dirs, grid)
+    fit = solver.fit_scored(R, t, rays, seen, solver.rule_score(grid, cand, margin, None), None, grid)
+    assert fit.reachable[0]
+    q = np.zeros((5, 3))
+    q[1] = fit.angles_rad[0]
+    pts, _ = hand_points_camera(model, R, t, q)
+    p = pts[1, 3]
+    assert np.linalg.norm(p - (p @ rays[0]) * rays[0]) < 1e-4  # on the line of sight
+
+
+def test_the_uneven_parabola_vertex_is_the_least_squares_one():
+    from handposture.fingers import _parabola_vertex
+
+    rng = np.random.default_rng(3)
+    for _ in range(50):
+        x = np.sort(rng.uniform(-1, 1, 3))
+        a, b, c = -rng.uniform(0.5, 2), rng.normal(), rng.normal()
+        vertex = -b / (2 * a)
+        f = a * x ** 2 + b * x + c
+        got = _parabola_vertex(x[:1], x[1:2], x[2:], f[:1], f[1:2], f[2:], np.array([True]))[0]
+        lo, hi = (x[0] + x[1]) / 2, (x[1] + x[2]) / 2
+        assert abs(got - np.clip(vertex, lo, hi)) < 1e-9
