@@ -50,79 +50,109 @@ def _away_from_occlusion(free: np.ndarray, margin: int) -> np.ndarray:
     point cleared as well (a circular dilation of the non-free points by ``margin``)."""
     if margin <= 0 or free.all() or not free.any():
         return free
-    blocked = (~free).astype(np.int32)
+    blocked = (~free).view(np.uint8)
     padded = np.concatenate([blocked[-margin:], blocked, blocked[:margin]])
-    near = np.convolve(padded, np.ones(2 * margin + 1, np.int32), mode="valid")
-    return free & (near == 0)
+    # One dilation of the padded ring (its ends are the wrapped neighbours; outside it nothing counts).
+    near = cv2.dilate(padded[None], _dilation_kernel(margin), borderType=cv2.BORDER_CONSTANT, borderValue=0)
+    return near[0, margin:-margin] == 0
+
+
+def _dilation_kernel(margin: int) -> np.ndarray:
+    """The (1, 2 margin + 1) kernel of :func:`_away_from_occlusion`, made once per margin."""
+    kernel = _KERNELS.get(margin)
+    if kernel is None:
+        kernel = _KERNELS[margin] = np.ones((1, 2 * margin + 1), np.uint8)
+    return kernel
+
+
+_KERNELS: dict[int, np.ndarray] = {}
 
 
 def fit_circle(points: np.ndarray) -> tuple[np.ndarray, float] | None:
     """Algebraic (Kasa) circle through ``points`` (n, 2): ``(centre (2,), radius)``, or None."""
     p = np.asarray(points, float)
-    if len(p) < 3:
+    n = len(p)
+    if n < 3:
         return None
-    mean = p.mean(axis=0)
-    q = p - mean  # centred for conditioning
-    A = np.column_stack([q, np.ones(len(q))])
-    z = -(q * q).sum(axis=1)
+    mean = np.add.reduce(p, axis=0) / n  # numpy.mean's operations without its dispatch
+    A = np.empty((n, 3))
+    q = A[:, :2]
+    np.subtract(p, mean, out=q)  # centred for conditioning
+    A[:, 2] = 1.0
+    z = -np.add.reduce(q * q, axis=1)
     # Normal equations (3 x 3, well conditioned once centred): a tenth of lstsq's time.
+    AT = A.T
     try:
-        sol = np.linalg.solve(A.T @ A, A.T @ z)
+        sol = np.linalg.solve(AT @ A, AT @ z).tolist()
     except np.linalg.LinAlgError:
         return None
-    centre = -0.5 * sol[:2]
-    r2 = float(centre @ centre - sol[2])
+    cu, cv = -0.5 * sol[0], -0.5 * sol[1]
+    r2 = (cu * cu + cv * cv) - sol[2]
     if not math.isfinite(r2) or r2 <= 0:
         return None
-    return centre + mean, math.sqrt(r2)
+    m = mean.tolist()
+    return np.array([cu + m[0], cv + m[1]]), math.sqrt(r2)
 
 
 def arc_span_deg(points: np.ndarray, centre: np.ndarray) -> float:
     """Angular span (degrees) covered by ``points`` around ``centre``: 360 minus the largest gap."""
     d = np.asarray(points, float) - centre
-    ang = np.sort(np.arctan2(d[:, 1], d[:, 0]))
+    ang = np.arctan2(d[:, 1], d[:, 0])
     if len(ang) < 2:
         return 0.0
-    gaps = np.diff(np.concatenate([ang, ang[:1] + 2 * math.pi]))
-    return math.degrees(2 * math.pi - float(gaps.max()))
+    ang.sort()
+    # The gaps between neighbours and the one across the cut at +-pi.
+    gap = max(float((ang[1:] - ang[:-1]).max()), (float(ang[0]) + 2 * math.pi) - float(ang[-1]))
+    return math.degrees(2 * math.pi - gap)
+
+
+#: The profile's sample offsets along the normal, t = -2..2 px (subpixel_edges), as a column.
+_PROFILE_T = np.arange(-2.0, 2.5, 1.0)
+_PROFILE_T_COLUMN = _PROFILE_T[None, :, None]
 
 
 def subpixel_edges(points: np.ndarray, normals: np.ndarray, saturation: np.ndarray) -> np.ndarray:
     """``points`` (n, 2) moved along their unit ``normals`` (n, 2) to where ``saturation`` (H, W)
     crosses halfway between its values 2 px inside and 2 px outside (bilinear samples at
     ``t = -2..2``; a point with no crossing, or too little contrast, stays where it is)."""
-    t = np.arange(-2.0, 2.5, 1.0)
-    xy = points[:, None, :] + t[None, :, None] * normals[:, None, :]  # (n, 5, 2)
-    maps = xy.astype(np.float32)
-    prof = cv2.remap(saturation.astype(np.float32), maps[..., 0], maps[..., 1], cv2.INTER_LINEAR,
+    maps = (points[:, None, :] + _PROFILE_T_COLUMN * normals[:, None, :]).astype(np.float32)  # (n, 5, 2)
+    prof = cv2.remap(saturation.astype(np.float32), maps, None, cv2.INTER_LINEAR,
                      borderMode=cv2.BORDER_REPLICATE)  # (n, 5)
     inner, outer = prof[:, 0], prof[:, -1]
     level = 0.5 * (inner + outer)
     # The first step j with p_j >= level > p_{j+1}, crossed by linear interpolation.
-    crosses = (prof[:, :-1] >= level[:, None]) & (prof[:, 1:] < level[:, None])
-    has = crosses.any(axis=1) & (inner - outer > 20.0)
-    j = np.argmax(crosses, axis=1)
-    rows = np.arange(len(points))
-    p0, p1 = prof[rows, j], prof[rows, j + 1]
-    with np.errstate(divide="ignore", invalid="ignore"):
-        step = t[j] + (p0 - level) / (p0 - p1)
+    above = prof >= level[:, None]
+    crosses = above[:, :-1] & (prof[:, 1:] < level[:, None])
+    rows = np.flatnonzero(crosses.any(axis=1) & (inner - outer > 20.0))
     out = points.copy()
-    out[has] = points[has] + step[has, None] * normals[has]
+    if not len(rows):
+        return out
+    j = crosses[rows].argmax(axis=1)
+    flat = prof.ravel()
+    at = rows * 5 + j
+    p0, p1 = flat[at], flat[at + 1]
+    step = _PROFILE_T[j] + (p0 - level[rows]) / (p0 - p1)  # p0 >= level > p1: no division by zero
+    out[rows] = points[rows] + step[:, None] * normals[rows]
     return out
 
 
 def _blob_outline(mask: np.ndarray, centroid: np.ndarray) -> tuple[np.ndarray, np.ndarray] | None:
     """The connected component of ``mask`` under the centroid (uint8 0/1) and its longest outer
-    contour (N, 2) in patch pixels; None when the centroid is off the patch or off the mask."""
+    contour (N, 2) in patch pixels; None when the centroid is off the patch or off the mask.
+
+    The component is flood-filled from the centroid's pixel (8-connected, every non-zero value),
+    which is the labelling's component of that pixel without labelling the rest of the patch."""
     h, w = mask.shape
-    n, labels = cv2.connectedComponents(mask, connectivity=8)
     cu, cv = int(round(float(centroid[0]))), int(round(float(centroid[1])))
-    if n <= 1 or not (0 <= cu < w and 0 <= cv < h):
+    if not (0 <= cu < w and 0 <= cv < h):
         return None
-    lab = labels[cv, cu]
-    if lab == 0:
+    seed = int(mask[cv, cu])
+    if seed == 0:
         return None
-    comp = (labels == lab).astype(np.uint8)
+    filled = np.zeros((h + 2, w + 2), np.uint8)
+    cv2.floodFill(mask, filled, (cu, cv), 0, seed - 1, 255,
+                  8 | cv2.FLOODFILL_MASK_ONLY | cv2.FLOODFILL_FIXED_RANGE | (1 << 8))
+    comp = filled[1:-1, 1:-1]
     contours, _ = cv2.findContours(comp, cv2.RETR_EXTERNAL, cv2.CHAIN_APPROX_NONE)
     if not contours:
         return None
@@ -132,20 +162,22 @@ def _blob_outline(mask: np.ndarray, centroid: np.ndarray) -> tuple[np.ndarray, n
 def _free_outline(pts: np.ndarray, unit: np.ndarray, comp: np.ndarray, value: np.ndarray,
                   dark_value: float) -> np.ndarray:
     """(N,) bool: outline points whose outward probes at :data:`PROBE_STEPS_PX` (along ``unit``, away
-    from the centroid) all land inside the patch, off the blob and brighter than ``dark_value``."""
+    from the centroid) all land inside the patch, off the blob and brighter than ``dark_value``.
+
+    The test is made once per pixel of the patch, on a copy framed by ``False`` (outside the patch)
+    as wide as the farthest probe reaches, then looked up at the probes."""
     h, w = comp.shape
-    free = np.ones(len(pts), bool)
+    pad = int(math.ceil(max(PROBE_STEPS_PX))) + 1
+    ok = np.zeros((h + 2 * pad, w + 2 * pad), bool)
+    inner = ok[pad:pad + h, pad:pad + w]
+    np.greater(value, dark_value, out=inner)
+    inner &= comp == 0
+    free = None
     for step in PROBE_STEPS_PX:
         probe = np.round(pts + step * unit).astype(int)
-        inside = (probe[:, 0] >= 0) & (probe[:, 0] < w) & (probe[:, 1] >= 0) & (probe[:, 1] < h)
-        if inside.all():  # the usual case: no subset to gather and scatter
-            pu, pv = probe[:, 0], probe[:, 1]
-            free &= (value[pv, pu] > dark_value) & (comp[pv, pu] == 0)
-            continue
-        ok = inside.copy()
-        pu, pv = probe[inside, 0], probe[inside, 1]
-        ok[inside] = (value[pv, pu] > dark_value) & (comp[pv, pu] == 0)
-        free &= ok
+        probe += pad
+        hit = ok[probe[:, 1], probe[:, 0]]
+        free = hit if free is None else free & hit
     return free
 
 
