@@ -187,7 +187,8 @@ def _thumb_polish(finger: FingerModel, p: np.ndarray, q: np.ndarray, iterations:
             ) -> tuple[np.ndarray, np.ndarray]:
     """A few damped Newton steps on ``tip(q) - p`` (3 equations, 3 unknowns), kept when they help;
     the pose and its six central-difference neighbours in one :func:`_thumb_tips` call. The angles,
-    and the distance ``|tip(q) - p|`` they leave (known from the last step's test)."""
+    and the distance ``|tip(q) - p|`` they leave (known from the last step's test). A step that helps
+    no row ends the descent (the next ones would repeat it from the same poses)."""
     dist = None
     offsets = np.concatenate([[np.zeros(3)], h * _EYE, -h * _EYE]).reshape((7,) + (1,) * (q.ndim - 1) + (3,))
     for _ in range(iterations):
@@ -200,6 +201,8 @@ def _thumb_polish(finger: FingerModel, p: np.ndarray, q: np.ndarray, iterations:
         q_new = q + step
         dist_new, dist = _row_norm(_thumb_tips(finger, q_new) - p), _row_norm(r)
         better = dist_new < dist
+        if not better.any():  # the next steps would repeat this one from the same poses
+            break
         q = np.where(better[..., None], q_new, q)
         dist = np.where(better, dist_new, dist)
     if dist is None:  # no step made
