@@ -148,9 +148,9 @@ class CueDetector:
         x1, y1 = min(hsv.shape[1], int(lu) + half + 1), min(hsv.shape[0], int(lv) + half + 1)
         patch = hsv[y0:y1, x0:x1]
         mask = self._tip_mask(patch, k, loose=True)
-        fit = unoccluded_circle(np.ascontiguousarray(mask), np.ascontiguousarray(patch[..., 2]),
-                                self.colors.dark_value, np.array([lu - x0, lv - y0]), r,
-                                saturation=np.ascontiguousarray(patch[..., 1]))
+        _, saturation, value = cv2.split(patch)  # contiguous channels, in one call
+        fit = unoccluded_circle(np.ascontiguousarray(mask), value, self.colors.dark_value,
+                                np.array([lu - x0, lv - y0]), r, saturation=saturation)
         if fit is None or blob.area >= WHOLE_DISK_FRACTION * math.pi * fit[1] ** 2:
             return blob  # no arc to fit, or the disk is nearly whole: its centroid is the better centre
         centre, _ = fit

@@ -48,7 +48,8 @@ OCCLUSION_MARGIN_PTS = 3
 def _away_from_occlusion(free: np.ndarray, margin: int) -> np.ndarray:
     """``free`` (a closed outline's flags) with ``margin`` points on each side of every non-free
     point cleared as well (a circular dilation of the non-free points by ``margin``)."""
-    if margin <= 0 or free.all() or not free.any():
+    n_free = np.count_nonzero(free)
+    if margin <= 0 or n_free == len(free) or n_free == 0:
         return free
     blocked = (~free).view(np.uint8)
     padded = np.concatenate([blocked[-margin:], blocked, blocked[:margin]])
@@ -211,7 +212,10 @@ def unoccluded_circle(mask: np.ndarray, value: np.ndarray, dark_value: float,
     out = pts - centroid
     norm = np.sqrt(np.add.reduce(out * out, axis=1, keepdims=True))  # np.linalg.norm's operations
     unit = out / np.maximum(norm, 1e-9)
-    free = _away_from_occlusion(_free_outline(pts, unit, comp, value, dark_value), OCCLUSION_MARGIN_PTS)
+    free = _free_outline(pts, unit, comp, value, dark_value)
+    if np.count_nonzero(free) < MIN_POINTS:  # the margin only takes points away
+        return None
+    free = _away_from_occlusion(free, OCCLUSION_MARGIN_PTS)
     keep = pts[free]
     if len(keep) < MIN_POINTS:
         return None
