@@ -13,6 +13,7 @@ time), next to the offline trial of the same seed (render, track, smooth, servo)
 from __future__ import annotations
 
 import tempfile
+from dataclasses import replace
 from pathlib import Path
 
 from handposture.render import render_sequence
@@ -21,7 +22,16 @@ from handposture.video import read_hand_text, write_sequence_folder
 
 from ..experiments.grasp_judgement import judge_grasp
 from ..experiments.trial_config import TrialConfig
-from ..experiments.trials import _arm, _model, _scene, _setup, run_trial_record, trial_grasp
+from ..experiments.trials import (
+    _arm,
+    _model,
+    _scene,
+    _setup,
+    run_trial_record,
+    trial_glove_camera,
+    trial_grasp,
+    trial_operator,
+)
 from ..live.session import LiveSession
 from ..teleop.demonstration import make_demonstration
 
@@ -36,7 +46,7 @@ def _render(seed: int, config: TrialConfig, folder: Path):
     model = _model()
     rng, obj, G, aperture = trial_grasp(seed, config)
     demo = make_demonstration(model, config.glove_camera, _setup(config.setup_path), G, aperture, rng,
-                              config.plan)
+                              config.plan, operator=trial_operator(seed, config))
     frames = render_sequence(demo.sequence, model, config.glove_camera, config.render_options, seed)
     write_sequence_folder(folder, frames, config.glove_camera, model, read_hand_text(None),
                           fps=config.plan.fps)
@@ -59,6 +69,8 @@ def _figures(result) -> dict:
 
 
 def _seed(seed: int, config: TrialConfig, tmp: Path, slow: bool) -> dict:
+    """One seed live and offline, on the same demonstration (the trial's glove camera and operator)."""
+    config = replace(config, glove_camera=trial_glove_camera(seed, config, _setup(config.setup_path)))
     folder = tmp / f"seed{seed}"
     obj, G, t_close = _render(seed, config, folder)
     live = _live(folder, config)
