@@ -1,7 +1,8 @@
 """White components split into the palm dots they hold (used by :func:`handposture.blobs.find_blobs`).
 
 Seen obliquely, two palm dots can touch in the image and make one component: it is split at its
-brightness maxima (each dot is a shaded sphere, brightest near its centre; :func:`white_pieces`). A
+brightness maxima (each dot is a shaded sphere, brightest near its centre; :func:`white_pieces`), or,
+when both are saturated, at the waist of its shape (:func:`shape_cores`). A
 dot on the hand's silhouette merges with the background behind it: where the dot is brighter, its
 dot-sized bright core stands out (:func:`bright_cores`); where both are saturated (an over-exposed
 wall), the dot is the circle of its radius that the arcs of the outline against the glove support
@@ -71,6 +72,8 @@ def white_pieces(hsv: np.ndarray, labels: np.ndarray, stats: np.ndarray, centroi
             continue
         cores = _distinct_cores(vals, seed_v, peak, area)
         if cores is None:
+            cores = shape_cores(comp)
+        if cores is None:
             # One dot merged with a bright background it touches (on the hand's silhouette): the
             # dot its outline's arcs against the glove show, or its brighter core of a dot's
             # size; else the whole component.
@@ -101,6 +104,59 @@ def _distinct_cores(vals: np.ndarray, seed_v: float, peak: float, area: int) -> 
         if np.min(d[np.triu_indices(big.size, 1)]) >= 0.6 * sep:
             return c
     return None
+
+
+#: Shape split (:func:`shape_cores`): a distance-transform maximum counts from this share of the
+#: largest, and two maxima are two dots when the distance transform dips between them below this
+#: share of the smaller.
+SHAPE_PEAK_SHARE = 0.6
+SHAPE_NECK_SHARE = 0.85
+
+#: Share of a split component's pixels the two lobes' disks (their distance-transform radius, plus a
+#: pixel) must cover.
+SHAPE_COVERAGE = 0.95
+
+
+def shape_cores(comp: np.ndarray) -> np.ndarray | None:
+    """Centres (n, 2) of the touching disks a component's shape shows, or None for one disk.
+
+    Two saturated dots that touch make a plateau of the same brightness: their split is in the
+    shape, a waist between two round lobes. The distance transform ``D`` of the component (distance
+    of each pixel to the outside) peaks at each lobe's centre with the lobe's radius; maxima of
+    ``D`` over :data:`SHAPE_PEAK_SHARE` of the largest, at least the largest's value apart, are two
+    lobes when ``D`` along the segment between them stays inside the component and dips below
+    :data:`SHAPE_NECK_SHARE` of the smaller maximum (a pixel's quantisation keeps the waist of
+    disks 1.5 radii apart at about 0.8 of their radius). A round dot has one maximum; a crescent (a
+    dot partly hidden: the segment between its horns leaves it) or an ellipse (a ridge without a
+    waist) stays whole, and so does a component that the two lobes' disks do not cover
+    (:data:`SHAPE_COVERAGE`).
+    """
+    m = np.pad(comp.astype(np.uint8), 1)
+    dist = cv2.distanceTransform(m, cv2.DIST_L2, 5)
+    top = float(dist.max())
+    if top < 2.0:
+        return None
+    peaks = (dist >= cv2.dilate(dist, np.ones((3, 3), np.uint8))) & (dist >= SHAPE_PEAK_SHARE * top)
+    ys, xs = np.nonzero(peaks)
+    order = np.argsort(-dist[ys, xs])
+    kept: list[tuple[float, float, float]] = []
+    for k in order:
+        px, py, v = float(xs[k]), float(ys[k]), float(dist[ys[k], xs[k]])
+        if all((px - qx) ** 2 + (py - qy) ** 2 >= top * top for qx, qy, _ in kept):
+            kept.append((px, py, v))
+    if len(kept) < 2:
+        return None
+    (ax, ay, av), (bx, by, bv) = kept[0], kept[1]
+    t = np.linspace(0.0, 1.0, 2 + int(math.hypot(bx - ax, by - ay)))
+    along = dist[np.round(ay + t * (by - ay)).astype(int), np.round(ax + t * (bx - ax)).astype(int)]
+    if float(along.min()) < 1.0 or float(along.min()) >= SHAPE_NECK_SHARE * min(av, bv):
+        return None  # the segment leaves the component (a crescent), or no waist
+    yy, xx = np.nonzero(m)
+    inside = (((xx - ax) ** 2 + (yy - ay) ** 2 <= (av + 1.0) ** 2)
+              | ((xx - bx) ** 2 + (yy - by) ** 2 <= (bv + 1.0) ** 2))
+    if inside.mean() < SHAPE_COVERAGE:
+        return None  # not two round lobes: a crescent's horns, a ragged blob
+    return np.array([[ax - 1.0, ay - 1.0], [bx - 1.0, by - 1.0]])
 
 
 def _voronoi_pieces(comp: np.ndarray, cores: np.ndarray, x: int, y: int, box: tuple) -> list[tuple]:
