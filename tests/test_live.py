@@ -35,8 +35,9 @@ PLAN = DemonstrationPlan(reach_s=0.8, pause_s=0.2, close_s=0.3, hold_s=0.2)
 
 @pytest.fixture(scope="module")
 def sample(tmp_path_factory) -> Path:
-    """A short rendered pinch demonstration (the trials' glove camera), 45 frames at 30 fps."""
-    config = TrialConfig()
+    """A short rendered pinch demonstration (the trials' glove camera), 45 frames at 30 fps: the
+    planned operator and an unturned object, so the hand is tracked from its first frame."""
+    config = TrialConfig(operator=None, object_yaw_deg=(0.0, 0.0))
     model = load_hand_model()
     rng, _obj, G, aperture = trial_grasp(0, config)
     demo = make_demonstration(model, config.glove_camera, load_setup(None), G, aperture, rng, PLAN)
@@ -128,8 +129,7 @@ def test_sigint_writes_complete_outputs(sample, tmp_path):
         for line in proc.stderr:
             if "the arm follows the hand" in line:
                 break
-        time.sleep(0.4)
-        proc.send_signal(signal.SIGINT)
+        proc.send_signal(signal.SIGINT)  # at once: on a loaded machine the 1.5 s video may end first
         stdout, stderr = proc.communicate(timeout=30)
     finally:
         proc.kill()
