@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import json
 import os
+import shutil
 import signal
 import subprocess
 import sys
@@ -120,23 +121,38 @@ def test_source_that_stops_holds_the_arm_and_ends(sample, tmp_path):
     assert len(load_track(out / "track.jsonl")) == 20
 
 
+def _looped(sample: Path, folder: Path, times: int) -> Path:
+    """``sample`` played ``times`` over: its files, and its frames linked again in sequence."""
+    folder.mkdir()
+    for p in sample.iterdir():
+        if p.is_file() and p.suffix != ".mp4":
+            shutil.copy(p, folder / p.name)
+    frames = sorted((sample / "frames").iterdir())
+    (folder / "frames").mkdir()
+    for k in range(times * len(frames)):
+        (folder / "frames" / f"frame_{k:06d}.png").symlink_to(frames[k % len(frames)])
+    return folder
+
+
 def test_sigint_writes_complete_outputs(sample, tmp_path):
+    # Six seconds of video: SIGINT comes long before its end, however loaded the machine.
+    source = _looped(sample, tmp_path / "long", 4)
     out = tmp_path / "out"
-    proc = subprocess.Popen([sys.executable, "-m", "servo.cli", "live", str(sample), "--realtime",
+    proc = subprocess.Popen([sys.executable, "-m", "servo.cli", "live", str(source), "--realtime",
                              "--out", str(out)], stderr=subprocess.PIPE, stdout=subprocess.PIPE, text=True,
                             env=dict(os.environ))
     try:
         for line in proc.stderr:
             if "the arm follows the hand" in line:
                 break
-        proc.send_signal(signal.SIGINT)  # at once: on a loaded machine the 1.5 s video may end first
+        proc.send_signal(signal.SIGINT)
         stdout, stderr = proc.communicate(timeout=30)
     finally:
         proc.kill()
     assert proc.returncode == 0, stderr
     summary = json.loads((out / "summary.json").read_text())
-    assert summary["interrupted"] and summary["end_reason"] == "interrupted"
-    assert 0 < summary["frames"] < 45
+    assert summary["interrupted"] and summary["end_reason"] == "interrupted", (summary["end_reason"], stderr)
+    assert 0 < summary["frames"] < 180
     assert len(load_track(out / "track.jsonl")) == summary["frames"]
     assert np.load(out / "log.npz")["time_s"].size == summary["control_steps"]
     assert not [p for p in tmp_path.iterdir() if p.name.endswith(".tmp")]
