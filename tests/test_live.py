@@ -134,13 +134,20 @@ def _looped(sample: Path, folder: Path, times: int) -> Path:
     return folder
 
 
-def test_sigint_writes_complete_outputs(sample, tmp_path):
+def _ignore_sigint() -> None:
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+
+
+@pytest.mark.parametrize("inherited", ["default", "ignored"])
+def test_sigint_writes_complete_outputs(sample, tmp_path, inherited):
+    """Also when started with SIGINT ignored, as a shell without job control starts a background job."""
     # Six seconds of video: SIGINT comes long before its end, however loaded the machine.
     source = _looped(sample, tmp_path / "long", 4)
     out = tmp_path / "out"
     proc = subprocess.Popen([sys.executable, "-m", "servo.cli", "live", str(source), "--realtime",
                              "--out", str(out)], stderr=subprocess.PIPE, stdout=subprocess.PIPE, text=True,
-                            env=dict(os.environ))
+                            env=dict(os.environ),
+                            preexec_fn=_ignore_sigint if inherited == "ignored" else None)
     try:
         for line in proc.stderr:
             if "the arm follows the hand" in line:
