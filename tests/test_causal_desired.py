@@ -44,7 +44,7 @@ def test_hand_smoothing_is_the_exponentially_weighted_mean_of_the_frames_seen():
 def test_a_fused_gap_gives_the_direction_and_the_frame_its_length():
     est = CausalDesiredGrasp(load_hand_model(), load_setup(None), (0.0, 0.08))
     g = HandGrasp(np.eye(3), np.zeros(3), np.zeros(3), np.array([0.06, 0.0, 0.0]), 1.0)
-    out = est._smooth_hand(g, 0.0, fused_gap=np.array([0.0, 0.2, 0.0]))
+    out = est._smooth_hand(g, 0.0, fused=np.array([0.0, 0.2, 0.0]))
     np.testing.assert_allclose(out.gap_hand_m, [0.0, 0.06, 0.0], atol=1e-12)
 
 

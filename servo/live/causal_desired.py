@@ -52,7 +52,7 @@ from handposture.track import TrackFrame
 from ..teleop.clutch import clutch_pose
 from ..teleop.grasp import GraspSample, HandGrasp, grasp_sample_from_hand, hand_grasp
 from ..teleop.mapping import ServoSetup
-from ..teleop.tip_fusion import TipFusion
+from ..teleop.tip_fusion import TipFusion, fused_gap
 
 #: Alpha of the alpha-beta filter (share of the innovation taken by the value).
 ALPHA = 0.5
@@ -168,15 +168,13 @@ class CausalDesiredGrasp:
             return gap
         return gap if self._wide_direction is None else self._wide_direction * length
 
-    def _smooth_hand(self, g: HandGrasp, t_s: float, fused_gap: np.ndarray | None = None) -> HandGrasp:
-        """Steps 1 and 2: the gap turned to the fused tips' direction (``fused_gap``, as offline),
+    def _smooth_hand(self, g: HandGrasp, t_s: float, fused: np.ndarray | None = None) -> HandGrasp:
+        """Steps 1 and 2: the gap turned to the fused tips' direction (``fused``, the fused
+        thumb-to-index vector, by :func:`servo.teleop.tip_fusion.fused_gap` as offline),
         the closing axis held, then the exponentially weighted means of the module docstring in the
         hand frame, the gap's direction kept."""
-        gap0 = np.asarray(g.gap_hand_m, float)
-        n = 0.0 if fused_gap is None else float(np.linalg.norm(fused_gap))
-        if n > 1e-9:
-            gap0 = fused_gap / n * float(np.linalg.norm(gap0))
-        raw_gap = self._hold_axis(gap0)
+        turned = fused is not None and float(np.linalg.norm(fused)) > 1e-9
+        raw_gap = self._hold_axis(fused_gap(g.gap_hand_m, fused))
         tau = self.setup.hand_smoothing_s
         if tau <= 0:
             return HandGrasp(g.rotation, g.translation_m, g.point_hand_m.copy(), raw_gap, g.weight)
@@ -185,7 +183,7 @@ class CausalDesiredGrasp:
         stacked = np.concatenate([g.point_hand_m, raw_gap])
         self._short = _decayed_sum(self._short, elapsed, tau, g.weight, stacked)
         point, gap = np.split(self._short[0] / self._short[1], 2)
-        if n > 1e-9:
+        if turned:
             norm = float(np.linalg.norm(raw_gap))
             if norm > 1e-9:
                 gap = raw_gap / norm * float(np.linalg.norm(gap))

@@ -117,14 +117,19 @@ def fused_gaps(frames, times_s: np.ndarray, tau_s: float) -> list[np.ndarray | N
     return out
 
 
+def fused_gap(gap_hand_m: np.ndarray, fused: np.ndarray | None) -> np.ndarray:
+    """The gap ``gap_hand_m`` (3,) turned to the direction of ``fused`` (the fused thumb-to-index
+    vector), its length kept (the aperture follows the frame's own pinch); ``gap_hand_m`` itself
+    without a fused direction."""
+    n = 0.0 if fused is None else float(np.linalg.norm(fused))
+    gap = np.asarray(gap_hand_m, float)
+    if n < 1e-9:
+        return gap
+    return fused / n * float(np.linalg.norm(gap))
+
+
 def with_fused_axes(grasps: list[HandGrasp | None], gaps: list[np.ndarray | None]) -> list[HandGrasp | None]:
-    """``grasps`` with each gap turned to the fused direction (:func:`fused_gaps`), its length kept
-    (the aperture follows the frame's own pinch)."""
-    out = list(grasps)
-    for i, (g, fused) in enumerate(zip(grasps, gaps, strict=True)):
-        n = 0.0 if fused is None else float(np.linalg.norm(fused))
-        if g is None or n < 1e-9:
-            continue
-        length = float(np.linalg.norm(g.gap_hand_m))
-        out[i] = HandGrasp(g.rotation, g.translation_m, g.point_hand_m, fused / n * length, g.weight)
-    return out
+    """``grasps`` with each gap turned to the fused direction (:func:`fused_gaps`, :func:`fused_gap`)."""
+    return [g if g is None or f is None else
+            HandGrasp(g.rotation, g.translation_m, g.point_hand_m, fused_gap(g.gap_hand_m, f), g.weight)
+            for g, f in zip(grasps, gaps, strict=True)]
