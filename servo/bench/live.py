@@ -28,12 +28,11 @@ from ..experiments.trials import (
     _scene,
     _setup,
     run_trial_record,
+    trial_demonstration,
     trial_glove_camera,
     trial_grasp,
-    trial_operator,
 )
 from ..live.session import LiveSession
-from ..teleop.demonstration import make_demonstration
 
 #: Seeds of the samples (the first is also played with the slowed tracker).
 SEEDS = (0, 1, 2, 3, 4, 5)
@@ -44,9 +43,9 @@ SLOW_TRACKER_S = 0.05
 
 def _render(seed: int, config: TrialConfig, folder: Path):
     model = _model()
-    rng, obj, G, aperture = trial_grasp(seed, config)
-    demo = make_demonstration(model, config.glove_camera, _setup(config.setup_path), G, aperture, rng,
-                              config.plan, operator=trial_operator(seed, config))
+    grasp = trial_grasp(seed, config)
+    _, obj, G, _ = grasp
+    demo = trial_demonstration(seed, config, _setup(config.setup_path), model, grasp)
     frames = render_sequence(demo.sequence, model, config.glove_camera, config.render_options, seed)
     write_sequence_folder(folder, frames, config.glove_camera, model, read_hand_text(None),
                           fps=config.plan.fps)

@@ -97,16 +97,13 @@ def _demonstration(seed: int, model):
     """Rendered frames ``(image, truth)`` of trial ``seed``'s demonstration, and the glove camera."""
     from handposture.render import render_sequence
     from servo.experiments.trial_config import TrialConfig
-    from servo.experiments.trials import trial_glove_camera, trial_grasp, trial_operator
-    from servo.teleop.demonstration import make_demonstration
+    from servo.experiments.trials import trial_demonstration, trial_glove_camera
     from servo.teleop.mapping import load_setup
 
     config = TrialConfig()
     setup = load_setup(config.setup_path)
     config = replace(config, glove_camera=trial_glove_camera(seed, config, setup))
-    rng, _, G, aperture = trial_grasp(seed, config)
-    demo = make_demonstration(model, config.glove_camera, setup, G, aperture, rng, config.plan,
-                              operator=trial_operator(seed, config))
+    demo = trial_demonstration(seed, config, setup, model)
     frames = list(render_sequence(demo.sequence, model, config.glove_camera, config.render_options, seed))
     return frames, config.glove_camera
 

@@ -183,6 +183,24 @@ def trial_operator(seed: int, config: TrialConfig) -> OperatorStyle:
     return draw_operator(np.random.default_rng([int(seed), 20261216]), config.operator)
 
 
+def trial_demonstration(seed: int, config: TrialConfig, setup: ServoSetup, model: HandModel,
+                        grasp: tuple | None = None, operator: OperatorStyle | None = None) -> Demonstration:
+    """Trial ``seed``'s demonstration for ``config``'s glove camera (the trial's is
+    :func:`trial_glove_camera`): of its grasp (``grasp``, what :func:`trial_grasp` gives, drawn when
+    None; its generator then draws the demonstration) by its operator (:func:`trial_operator` when
+    None).
+
+    Raises
+    ------
+    DesiredTrajectoryError
+        If the hand would leave the glove camera's view (:func:`make_demonstration`).
+    """
+    rng, _obj, G, open_aperture = trial_grasp(seed, config) if grasp is None else grasp
+    operator = trial_operator(seed, config) if operator is None else operator
+    return make_demonstration(model, config.glove_camera, setup, G, open_aperture, rng, config.plan,
+                              operator=operator)
+
+
 def run_trial_record(seed: int, config: TrialConfig) -> list[TrialRecord]:
     """Run trial ``seed`` for every feature set of ``config``, keeping everything (:class:`TrialRecord`)."""
     if config.random_imperfections:
@@ -190,14 +208,14 @@ def run_trial_record(seed: int, config: TrialConfig) -> list[TrialRecord]:
     model, arm, scene = _model(), _arm(config.robot), _scene(config.robot)
     setup = _setup(config.setup_path)
     config = replace(config, glove_camera=trial_glove_camera(seed, config, setup))
-    rng, obj, G, open_aperture = trial_grasp(seed, config)
+    grasp = trial_grasp(seed, config)
+    _, obj, G, _ = grasp
     operator = trial_operator(seed, config)
     conditions = dict(object_center_m=tuple(float(v) for v in obj.center_m),
                       object_yaw_deg=math.degrees(obj.yaw_rad), **operator.as_dict())
     gripper = arm.gripper
     try:
-        demo = make_demonstration(model, config.glove_camera, setup, G, open_aperture, rng, config.plan,
-                                  operator=operator)
+        demo = trial_demonstration(seed, config, setup, model, grasp, operator)
         track, render_s, track_s = track_demonstration(demo, model, config.glove_camera,
                                                        config.render_options, int(seed), config.vision)
         desired = desired_from_track(track, model, setup, (gripper.aperture_min_m, gripper.aperture_max_m),
