@@ -43,12 +43,16 @@ def test_exp_is_a_rotation_and_matches_pinocchio(w):
 
 
 @common
-@given(rotations)
-def test_log_matches_pinocchio(R):
+@given(rotvecs)
+def test_log_matches_pinocchio(w0):
+    # The angle is checked against the drawn one (exact to rounding through atan2, even near pi)
+    # for both: ours to 1e-12, Pinocchio's log3 to 1e-9 (near pi it is a few 1e-12 off).
+    R = so3.exp(w0)
     w, ref = so3.log(R), pin.log3(R)
     if np.linalg.norm(ref) < np.pi - 1e-9:  # at pi itself either sign of the axis is right
         assert np.abs(w - ref).max() < 1e-9
-    assert abs(np.linalg.norm(w) - np.linalg.norm(ref)) < 1e-12
+    assert abs(np.linalg.norm(w) - np.linalg.norm(w0)) < 1e-12
+    assert abs(np.linalg.norm(ref) - np.linalg.norm(w0)) < 1e-9
 
 
 @common
