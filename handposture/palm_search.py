@@ -21,6 +21,7 @@ from .camera import PinholeCamera
 from .cues import CueSet
 from .errors import TrackingError
 from .fingers import FingerSolver
+from .glove_evidence import GloveView, glove_fraction, glove_penalty, palm_interior_points
 from .model import HandModel
 from .palm_pose import ReachSamples, palm_pose_solutions, tip_consistency
 from .posture import WristPose, rotation_angle_deg
@@ -77,12 +78,28 @@ class PalmSearch:
         self.camera = camera
         self.fingers = fingers
         self.samples = ReachSamples(model)
+        self.interior_hand_m = palm_interior_points(model)
+        self.view: GloveView | None = None
         self.evidence = 0.0
         self._rays: tuple[CueSet, np.ndarray] | None = None  # tip_rays' cache: the last cues, their rays
         self._scores: dict[tuple[int, bool], tuple[WristPose, float]] = {}  # pose_score's, for those cues
 
     def reset(self) -> None:
         self.evidence = 0.0
+
+    def observe(self, view: GloveView | None) -> None:
+        """The frame the next poses are scored on for the glove's evidence
+        (:mod:`handposture.glove_evidence`); None: no such evidence."""
+        self.view = view
+        self._scores = {}
+
+    def glove_fraction(self, pose: WristPose) -> float:
+        """Fraction of the palm's interior points that a pose puts on dark glove in the observed frame
+        (:func:`~handposture.glove_evidence.glove_fraction`; NaN without a frame or evidence)."""
+        if self.view is None:
+            return math.nan
+        return glove_fraction(self.camera, self.model, self.interior_hand_m, pose.rotation,
+                              pose.translation_m, self.view)
 
     def tip_rays(self, cues: CueSet) -> np.ndarray:
         """Lines of sight (5, 3) of the cues' tips (unseen ones: of pixel (0, 0)), computed once per
@@ -95,14 +112,16 @@ class PalmSearch:
         return self._rays[1]
 
     def pose_score(self, pose: WristPose, cues: CueSet, full: bool = True) -> float:
-        """How badly the seen tips fit a wrist pose (lower is better).
+        """How badly the seen tips and the glove fit a wrist pose (lower is better).
 
-        ``10 sum_k min(u_k, 1) + c + 100 [back of the hand turned away]``, where ``u_k`` is how far
-        (in margin units, see :mod:`fingers`) finger ``k``'s best abduction candidate is from
-        reaching its tip's line of sight, and ``c`` the distance of the lines of sight to the
-        fingers' reach (:func:`tip_consistency`). Each finger's term is capped and, with three or
-        more fingers seen, the worst one is dropped, so that one wrong tip cue (a highlight taken
-        for another colour) cannot outvote the others. The tip terms stay below 100, so a pose
+        ``10 sum_k min(u_k, 1) + c + P + 100 [back of the hand turned away]``, where ``u_k`` is how
+        far (in margin units, see :mod:`fingers`) finger ``k``'s best abduction candidate is from
+        reaching its tip's line of sight, ``c`` the distance of the lines of sight to the fingers'
+        reach (:func:`tip_consistency`) and ``P`` (0 to 20) the penalty of a palm put off the dark
+        glove of the observed frame (:func:`~handposture.glove_evidence.glove_penalty`, see
+        :meth:`observe`). Each finger's term is capped and, with three or more fingers seen, the
+        worst one is dropped, so that one wrong tip cue (a highlight taken for another colour)
+        cannot outvote the others. The tip terms stay below 100, so a pose
         turned away never beats one facing the camera: with ``full`` False it is not scored
         further (``inf``). A pose scored again on the same cues (the tracked one, by the tracker and
         by :meth:`other_branch`) is not computed twice.
@@ -129,6 +148,7 @@ class PalmSearch:
             unreach = unreach[:-1]
         score = 10.0 * float(unreach.sum()) + tip_consistency(self.samples, self.camera, pose,
                                                                cues.tip_uv_px, seen, rays)
+        score += glove_penalty(self.glove_fraction(pose))
         return score + (0.0 if facing else 100.0)
 
     def triples(self, cues: CueSet) -> list[tuple[np.ndarray, np.ndarray, float]]:

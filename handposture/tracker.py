@@ -24,6 +24,7 @@ from .errors import TrackingError
 from .finger_direction import direction_log_likelihood, observed_directions
 from .finger_filter import FamilyFilter
 from .fingers import FingerFit, FingerSolver
+from .glove_evidence import GloveView
 from .kinematics import finger_points_hand
 from .model import FINGER_NAMES, HandModel
 from .occlusion import OcclusionModel
@@ -36,6 +37,13 @@ from .track import TrackFrame
 
 #: Frames without the palm after which the history is dropped.
 LOST_RESET_FRAMES = 3
+
+#: A tracked palm pose with a smaller fraction of its interior on dark glove is dropped
+#: (:mod:`handposture.glove_evidence`; true poses give 1, a pose a few millimetres off edge-on 0.6).
+TRACK_MIN_GLOVE = 0.4
+
+#: Least fraction of the palm's interior on dark glove for a frame to adapt the colour model.
+CONFIDENT_GLOVE = 0.9
 
 #: Frames after an acquisition during which every labelling and mirror solution is re-checked.
 CONFIRM_FRAMES = 5
@@ -223,6 +231,17 @@ class HandTracker:
         q_pred = np.minimum(np.maximum(pred.angles_rad, self.lower_rad), self.upper_rad)
         self.since_acquired += 1
         switched = None
+        on_glove = self.search.glove_fraction(wrist)
+        if on_glove < TRACK_MIN_GLOVE:
+            # The tracked dots are not on the glove (white spots of the background followed since a
+            # wrong acquisition): the history goes, and the next frame searches the whole image.
+            # The colours learnt meanwhile may be those of the background: back to the prior.
+            self.previous = None
+            self.smoother.reset()
+            self.colors.reset()
+            self.cues.detector.colors = self.colors.colors
+            raise TrackingError(f"the tracked palm pose is off the glove ({100 * on_glove:.0f} % of "
+                                f"its points dark); searching again")
         if self.since_acquired < CONFIRM_FRAMES or self.unreachable_frames >= REACQUIRE_FRAMES:
             # Scores are >= 0: a tracked pose scoring under the margin cannot be beaten.
             current = self.search.pose_score(wrist, cues)
@@ -339,6 +358,7 @@ class HandTracker:
         if n_palm < 3:
             return self.lost(frame, time_s, f"palm dots not found ({n_palm} of 3 seen)", cues)
         warnings: list[str] = []
+        self.search.observe(GloveView(image_bgr, self.cues.detector.colors.dark_value))
         try:
             wrist, cues, q_pred = self._wrist(cues, pred)
         except TrackingError as exc:
@@ -348,9 +368,10 @@ class HandTracker:
         seen = cues.tip_seen
         q, along, unreachable = self._fit_seen_tips(image_bgr, cues, cue_pred, R, t, q_pred, warnings)
         occluded = self._infer_hidden(q, R, t, seen, warnings) if not np.all(seen) else []
-        if not unreachable.size and self.since_acquired >= CONFIRM_FRAMES:
-            # A confident frame (every seen tip in reach, the palm hypothesis confirmed): the
-            # scene's exposure and the cue colours are re-estimated on it.
+        if (not unreachable.size and self.since_acquired >= CONFIRM_FRAMES
+                and self.search.glove_fraction(wrist) >= CONFIDENT_GLOVE):
+            # A confident frame (every seen tip in reach, the palm hypothesis confirmed, the palm on
+            # the glove): the scene's exposure and the cue colours are re-estimated on it.
             self.cues.detector.colors = self.colors.update(image_bgr, cues.uv_px, cues.radius_px, cues.seen)
         raw = HandPosture(WristPose(R, t), q)
         smoothed = self.smoother.update(raw, time_s)
