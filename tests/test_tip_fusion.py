@@ -15,7 +15,7 @@ from handposture.track import TrackFrame
 from servo.teleop.demonstration import make_demonstration
 from servo.teleop.desired import desired_from_track
 from servo.teleop.mapping import load_setup
-from servo.teleop.tip_fusion import ACROSS_FLOOR_M, TipFusion, fused_gaps
+from servo.teleop.tip_fusion import ACROSS_FLOOR_M, ALONG_DECORRELATION, TipFusion, fused_gaps
 from tests.test_demonstration import CAM, _grasp
 
 
@@ -34,11 +34,13 @@ def _frame(k, R, t, tips_hand, sigma, occluded=(), shift_along_m=(0.0, 0.0)):
 
 
 def _information_camera(frame, i):
-    """Lambda of tip ``i`` built in the camera frame, then turned into the hand frame."""
+    """Lambda of tip ``i`` built in the camera frame, then turned into the hand frame (the along
+    deviation scaled by the decorrelation factor)."""
     R = frame.posture.wrist.rotation
     p = frame.points_camera_m[i, 3]
     d = p / np.linalg.norm(p)
     a, c = (max(float(s), ACROSS_FLOOR_M) for s in frame.tip_sigma_m[i])
+    a *= ALONG_DECORRELATION
     L_cam = np.outer(d, d) / a ** 2 + (np.eye(3) - np.outer(d, d)) / c ** 2
     return R.T @ L_cam @ R
 

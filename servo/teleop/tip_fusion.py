@@ -9,15 +9,17 @@ frame (``R_k^T (p_k - t_k)``), ``d_k`` its line of sight in the hand frame (``R_
 
 .. math::
 
-    \\Lambda_k = \\frac{d_k d_k^T}{s_a^2} + \\frac{I - d_k d_k^T}{\\max(s_c, c_0)^2}, \\qquad
+    \\Lambda_k = \\frac{d_k d_k^T}{(\\gamma \\max(s_a, c_0))^2}
+        + \\frac{I - d_k d_k^T}{\\max(s_c, c_0)^2}, \\qquad
     \\hat x = \\Big(\\sum_k w_k \\Lambda_k\\Big)^{-1} \\sum_k w_k \\Lambda_k x_k,
 
 the information-weighted (least-squares) estimate of a fixed point. ``c_0`` (:data:`ACROSS_FLOOR_M`)
-is the error the wrist pose adds across the line of sight in the hand frame. The weights forget
-the past causally, ``w_k = w_k^0 e^{-(t - t_k) / tau}`` (``w^0`` :data:`servo.teleop.grasp.OCCLUDED_WEIGHT`
-for a tip the tracker inferred rather than saw), so the same recursion serves a recorded track and
-the live loop: ``A <- e^{-dt/tau} A + w^0 Lambda``, ``b <- e^{-dt/tau} b + w^0 Lambda x``,
-``x_hat = A^{-1} b``.
+is the error the wrist pose adds across the line of sight in the hand frame, and ``gamma``
+(:data:`ALONG_DECORRELATION`) deflates the along information for errors that stay correlated over
+many frames. The weights forget the past causally, ``w_k = w_k^0 e^{-(t - t_k) / tau}``
+(``w^0`` :data:`servo.teleop.grasp.OCCLUDED_WEIGHT` for a tip the tracker inferred rather than
+saw), so the same recursion serves a recorded track and the live loop:
+``A <- e^{-dt/tau} A + w^0 Lambda``, ``b <- e^{-dt/tau} b + w^0 Lambda x``, ``x_hat = A^{-1} b``.
 
 The closing axis is the direction from the fused thumb to the fused index tip: the difference of two
 depth-ambiguous points is never taken frame by frame.
@@ -37,6 +39,16 @@ from .grasp import OCCLUDED_WEIGHT, HandGrasp
 #: (about half a degree) at the tips' 0.1 m from the wrist, metres.
 ACROSS_FLOOR_M = 0.001
 
+#: Factor on the standard deviation along a line of sight in the fusion. A tracked tip's error along
+#: its line of sight persists from frame to frame (the same member of the finger's family is chosen
+#: again) far longer than its error across it: fitting ``exp(-lag / T)`` to their lag correlations
+#: on 97 grasp demonstrations gives ``T`` 0.8-0.9 s along against 0.3-0.4 s across. Counted frame
+#: by frame as independent, the along measurements would be trusted two to three times too much;
+#: their information is divided by 4 (the factor 2; not applied to a track that states no
+#: uncertainty, :data:`DEFAULT_SIGMA_M`). Chosen on those demonstrations (closing axis
+#: within 10 deg at closing in 64 % -> 71 %), checked on 34 others (62 % -> 71 %).
+ALONG_DECORRELATION = 2.0
+
 #: Standard deviations (along, across) of a tip whose track states none (a track from another
 #: tracker, or the truth), metres.
 DEFAULT_SIGMA_M = (0.02, 0.002)
@@ -55,7 +67,11 @@ def tip_information(frame: TrackFrame, finger: int) -> tuple[np.ndarray, np.ndar
     if not (np.all(np.isfinite(p)) and depth > 0):
         return None
     d = R.T @ (p / depth)
-    along, across = DEFAULT_SIGMA_M if frame.tip_sigma_m is None else frame.tip_sigma_m[finger]
+    if frame.tip_sigma_m is None:  # no stated uncertainty: the stand-in values as they are
+        along, across = DEFAULT_SIGMA_M
+    else:
+        along, across = frame.tip_sigma_m[finger]
+        along = ALONG_DECORRELATION * max(float(along), ACROSS_FLOOR_M)
     along, across = max(float(along), ACROSS_FLOOR_M), max(float(across), ACROSS_FLOOR_M)
     dd = np.outer(d, d)
     return R.T @ (p - t), dd / along ** 2 + (np.eye(3) - dd) / across ** 2
