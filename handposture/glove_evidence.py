@@ -110,18 +110,18 @@ def glove_fraction(camera: PinholeCamera, model: HandModel, interior_hand_m: np.
     """``f`` of the module docstring for the wrist pose ``(rotation, translation_m)``; NaN with
     fewer than :data:`MIN_POINTS` usable points."""
     R, t = np.asarray(rotation, float), np.asarray(translation_m, float)
-    points = interior_hand_m @ R.T + t
-    dots = model.markers_hand_m @ R.T + t
-    if np.any(points[:, 2] <= 0) or np.any(dots[:, 2] <= 0):
+    n = len(interior_hand_m)
+    points = np.concatenate([interior_hand_m, model.markers_hand_m]) @ R.T + t  # one projection
+    if points[:, 2].min() <= 0:
         return math.nan
-    uv, dots_uv = camera.project(points), camera.project(dots)
-    dot_radius_px = camera.fx * model.marker_radius_m / dots[:, 2]
+    uv = camera.project(points)
+    uv, dots_uv = uv[:n], uv[n:]
+    clearance = DOT_CLEARANCE * camera.fx * model.marker_radius_m / points[n:, 2] + 1.0
     h, w = view.image_bgr.shape[:2]
     k = SLACK_PX
-    usable = (np.all(np.isfinite(uv), axis=1) & (uv[:, 0] >= k) & (uv[:, 0] <= w - 1 - k)
-              & (uv[:, 1] >= k) & (uv[:, 1] <= h - 1 - k))
-    gap = np.linalg.norm(uv[:, None, :] - dots_uv[None], axis=2)
-    usable &= np.all(gap > DOT_CLEARANCE * dot_radius_px[None, :] + 1.0, axis=1)
+    usable = ((uv[:, 0] >= k) & (uv[:, 0] <= w - 1 - k) & (uv[:, 1] >= k) & (uv[:, 1] <= h - 1 - k))
+    gap2 = ((uv[:, None, :] - dots_uv[None]) ** 2).sum(axis=2)
+    usable &= (gap2 > clearance[None, :] ** 2).all(axis=1)  # NaN pixels compare False: unusable
     if np.count_nonzero(usable) < MIN_POINTS:
         return math.nan
     return float(np.mean(view.dark(uv[usable])))

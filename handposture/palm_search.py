@@ -80,6 +80,7 @@ class PalmSearch:
         self.samples = ReachSamples(model)
         self.interior_hand_m = palm_interior_points(model)
         self.view: GloveView | None = None
+        self._glove: dict[int, tuple[WristPose, float]] = {}
         self.evidence = 0.0
         self._rays: tuple[CueSet, np.ndarray] | None = None  # tip_rays' cache: the last cues, their rays
         self._scores: dict[tuple[int, bool], tuple[WristPose, float]] = {}  # pose_score's, for those cues
@@ -92,14 +93,20 @@ class PalmSearch:
         (:mod:`handposture.glove_evidence`); None: no such evidence."""
         self.view = view
         self._scores = {}
+        self._glove: dict[int, tuple[WristPose, float]] = {}  # glove_fraction's, for this frame
 
     def glove_fraction(self, pose: WristPose) -> float:
         """Fraction of the palm's interior points that a pose puts on dark glove in the observed frame
         (:func:`~handposture.glove_evidence.glove_fraction`; NaN without a frame or evidence)."""
         if self.view is None:
             return math.nan
-        return glove_fraction(self.camera, self.model, self.interior_hand_m, pose.rotation,
-                              pose.translation_m, self.view)
+        memo = self._glove.get(id(pose))
+        if memo is not None and memo[0] is pose:
+            return memo[1]
+        f = glove_fraction(self.camera, self.model, self.interior_hand_m, pose.rotation,
+                           pose.translation_m, self.view)
+        self._glove[id(pose)] = (pose, f)
+        return f
 
     def tip_rays(self, cues: CueSet) -> np.ndarray:
         """Lines of sight (5, 3) of the cues' tips (unseen ones: of pixel (0, 0)), computed once per
