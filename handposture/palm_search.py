@@ -38,6 +38,9 @@ BRANCH_CLIP = 4.0
 BRANCH_SWITCH = 6.0
 BRANCH_MIN_ANGLE_DEG = 10.0
 
+#: How far past edge-on the back of the hand still counts as turned to the camera, degrees.
+FACING_MARGIN_DEG = 10.0
+
 #: Dot-size term of an acquisition's hypotheses (see :meth:`PalmSearch.size_mismatch`).
 SIZE_WEIGHT = 3.0
 SIZE_TOLERANCE = 0.35
@@ -79,6 +82,8 @@ class PalmSearch:
         self.fingers = fingers
         self.samples = ReachSamples(model)
         self.interior_hand_m = palm_interior_points(model)
+        self._dots_centre = np.asarray(model.markers_hand_m, float).mean(axis=0)
+        self._facing_sin = math.sin(math.radians(FACING_MARGIN_DEG))
         self.view: GloveView | None = None
         self._glove: dict[int, tuple[WristPose, float]] = {}
         self.evidence = 0.0
@@ -94,6 +99,15 @@ class PalmSearch:
         self.view = view
         self._scores = {}
         self._glove: dict[int, tuple[WristPose, float]] = {}  # glove_fraction's, for this frame
+
+    def facing(self, pose: WristPose) -> bool:
+        """Whether the back of the hand (the dots' side, ``-Y``) is turned to the camera: the angle
+        between its normal and the direction from the dots' centroid to the camera is below
+        ``90 + FACING_MARGIN_DEG`` degrees (the dots stand out of the back of the hand, so they are
+        still seen a little past edge-on)."""
+        n = pose.rotation @ np.array([0.0, -1.0, 0.0])
+        c = pose.rotation @ self._dots_centre + pose.translation_m
+        return float(n @ -c) > -self._facing_sin * float(np.linalg.norm(c))
 
     def glove_fraction(self, pose: WristPose) -> float:
         """Fraction of the palm's interior points that a pose puts on dark glove in the observed frame
@@ -143,8 +157,8 @@ class PalmSearch:
 
     def _pose_score(self, pose: WristPose, cues: CueSet, rays: np.ndarray, full: bool) -> float:
         R, t = pose.rotation, pose.translation_m
-        # The back of the hand (markers' side, -Y) must face the camera.
-        facing = float((R @ np.array([0.0, -1.0, 0.0])) @ (-t)) > 0
+        # The back of the hand (markers' side, -Y) must face the camera (or be just past edge-on).
+        facing = self.facing(pose)
         if not facing and not full:
             return math.inf
         seen = cues.tip_seen
