@@ -41,11 +41,13 @@ def test_hand_smoothing_is_the_exponentially_weighted_mean_of_the_frames_seen():
             np.testing.assert_allclose(getattr(out, name), expected, atol=1e-12)
 
 
-def test_a_fused_gap_gives_the_direction_and_the_frame_its_length():
+def test_fused_tips_give_the_point_and_the_direction_and_the_frame_the_gap_length():
     est = CausalDesiredGrasp(load_hand_model(), load_setup(None), (0.0, 0.08))
     g = HandGrasp(np.eye(3), np.zeros(3), np.zeros(3), np.array([0.06, 0.0, 0.0]), 1.0)
-    out = est._smooth_hand(g, 0.0, fused=np.array([0.0, 0.2, 0.0]))
+    tips = np.array([[0.05, -0.1, 0.02], [0.05, 0.1, 0.02]])
+    out = est._smooth_hand(g, 0.0, tips)
     np.testing.assert_allclose(out.gap_hand_m, [0.0, 0.06, 0.0], atol=1e-12)
+    np.testing.assert_allclose(out.point_hand_m, [0.05, 0.0, 0.02], atol=1e-12)
 
 
 def test_relative_mapping_ties_the_first_sample_to_the_anchor_and_keeps_the_motion():

@@ -90,7 +90,9 @@ def test_drawn_operators_stay_in_their_ranges_and_absurd_ones_are_refused():
 
 
 def test_a_trembling_operator_moves_the_wrist_by_the_tremor_and_the_desired_pose_with_it(model):
-    setup = replace(load_setup(), hand_smoothing_s=0.0, axis_min_gap_m=0.0)
+    # No smoothing and no tip fusion (whose static-pinch estimate lags the closing by a millimetre):
+    # the frame-by-frame mapping alone.
+    setup = replace(load_setup(), hand_smoothing_s=0.0, axis_min_gap_m=0.0, axis_smoothing_s=0.0)
     plain = make_demonstration(model, CAM, setup, _grasp(), 0.07, np.random.default_rng(5))
     style = OperatorStyle(tremor_m=0.002, tremor_hz=((7.0, 9.0, 11.0),) * 3,
                           tremor_phase_rad=((0.0, 1.0, 2.0), (0.5, 1.5, 2.5), (0.2, 0.4, 0.6)))

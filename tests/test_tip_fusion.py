@@ -15,7 +15,7 @@ from handposture.track import TrackFrame
 from servo.teleop.demonstration import make_demonstration
 from servo.teleop.desired import desired_from_track
 from servo.teleop.mapping import load_setup
-from servo.teleop.tip_fusion import ACROSS_FLOOR_M, ALONG_DECORRELATION, TipFusion, fused_gaps
+from servo.teleop.tip_fusion import ACROSS_FLOOR_M, ALONG_DECORRELATION, TipFusion, fused_tips
 from tests.test_demonstration import CAM, _grasp
 
 
@@ -86,10 +86,11 @@ def test_a_still_pinch_seen_from_turning_views_is_triangulated():
 
 
 @pytest.mark.parametrize("seed", [0, 1, 2])
-def test_the_desired_closing_axis_comes_from_the_fused_tips(model, seed):
+def test_the_desired_closing_axis_and_point_come_from_the_fused_tips(model, seed):
     """A demonstration whose tracked index tip is 25 mm too deep along its line of sight in every
     frame: the desired closing axis before closing is much nearer the true one with the fusion than
-    from each frame's own tips (about 19 degrees off)."""
+    from each frame's own tips (about 19 degrees off), and so is the desired TCP position (the
+    midpoint of the fused tips, against that of each frame's, 12 mm off)."""
     setup = load_setup()
     demo = make_demonstration(model, CAM, setup, _grasp(0.5, 0.0), 0.07, np.random.default_rng(seed))
     seq = demo.sequence
@@ -104,15 +105,18 @@ def test_the_desired_closing_axis_comes_from_the_fused_tips(model, seed):
     k = int(np.searchsorted([f.time_s for f in frames], demo.closing_time_s)) - 1
     truth_axis = demo.transform_tcp_to_world[k, :3, 1]
 
-    def axis_error_deg(s):
+    def errors(s):
         desired = desired_from_track(frames, model, s, (0.0, 0.08), CAM)
-        return math.degrees(math.acos(min(1.0, abs(float(desired.rotations[k][:, 1] @ truth_axis)))))
+        axis = math.degrees(math.acos(min(1.0, abs(float(desired.rotations[k][:, 1] @ truth_axis)))))
+        return axis, float(np.linalg.norm(desired.positions_m[k] - demo.transform_tcp_to_world[k, :3, 3]))
 
-    fused, single = axis_error_deg(setup), axis_error_deg(replace(setup, axis_smoothing_s=0.0))
+    (fused, fused_m), (single, single_m) = errors(setup), errors(replace(setup, axis_smoothing_s=0.0))
     assert single > 3.0
     assert fused < 0.6 * single
-    gaps = fused_gaps(frames, np.array([f.time_s for f in frames]), setup.axis_smoothing_s)
-    assert all(g is not None for g in gaps)
+    assert single_m > 0.006
+    assert fused_m < 0.6 * single_m
+    tips = fused_tips(frames, np.array([f.time_s for f in frames]), setup.axis_smoothing_s)
+    assert all(t is not None and t.shape == (2, 3) for t in tips)
 
 
 def test_a_frame_without_posture_only_ages_the_past():

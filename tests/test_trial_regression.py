@@ -1,8 +1,10 @@
 """Pinned outcomes of a short deterministic trial run (perfect tracking, so no rendering): the numbers
 were recorded from the flat ``servo`` package before it became sub-packages, and re-recorded once
 since, when the closing axis came to be taken from the fused tips (:mod:`servo.teleop.tip_fusion`:
-the 3-point axis errors went from 1.8 and 3.0 to 0.4 and 0.8 degrees, the outcomes stayed); they must
-not move otherwise.
+the 3-point axis errors went from 1.8 and 3.0 to 0.4 and 0.8 degrees, the outcomes stayed), and
+again when the grasp point did (the midpoint of the fused tips: the 3-point lateral errors went from
+0.5 and 4.5 to 3.0 and 1.1 mm, the outcomes stayed; perfect tracking still succeeds in 100 of 100
+trials); they must not move otherwise.
 
 A change in the controller, the desired trajectory, the demonstration or the grasp judgement that
 alters the maths shows here first; a change that only moves code leaves every number bit-identical
@@ -20,16 +22,16 @@ from servo.experiments.trials import run_trials
 #: (seed, feature set) -> success, reason, lateral error (mm), axis error (deg), bracket margin (mm),
 #: feature error RMS (px), position error RMS (mm).
 PINNED = {
-    (0, "2"): (False, "TCP 50.1 mm aside of the grasp point; TCP 30.1 mm off along the approach",
-               50.13462044475947, 6.127528195365339, 3.674824294341784, 0.9844096241313094,
-               47.68042107214857),
-    (0, "3"): (True, None, 0.4849646123724072, 0.43136971843949085, 12.484942063911465,
-               0.9064407284075969, 3.0565693069842395),
-    (1, "2"): (False, "TCP 65.9 mm aside of the grasp point; TCP 20.8 mm off along the approach",
-               65.94760894739338, 0.46108356790002947, 10.402542674665737, 0.9951269586775896,
-               47.40261565284069),
-    (1, "3"): (True, None, 4.541922654237418, 0.8008418013604446, 11.033427680042822,
-               0.9834756294285375, 3.4253038334664097),
+    (0, "2"): (False, "TCP 47.7 mm aside of the grasp point; TCP 31.8 mm off along the approach",
+               47.69563318499087, 5.97021935187129, 3.344654626715838, 0.9844146822510607,
+               47.65112736405483),
+    (0, "3"): (True, None, 3.0257542357177702, 0.430523824561858, 12.215305265335541,
+               0.9064194745125137, 3.0545902982638333),
+    (1, "2"): (False, "TCP 61.9 mm aside of the grasp point; TCP 21.1 mm off along the approach",
+               61.879076357577, 0.3548663831687957, 11.325426115200193, 0.9944537120720882,
+               47.342439886986234),
+    (1, "3"): (True, None, 1.0679911184074409, 0.8004263779046282, 11.479499518684436,
+               0.9834566547296685, 3.4257157718509705),
 }
 
 

@@ -16,10 +16,12 @@ at time ``t_k``:
    Before smoothing, the **closing axis is held** while the tips are closer than ``axis_min_gap_m``
    (the direction of the last wider frame, with the frame's own gap length); offline,
    :func:`servo.teleop.grasp.hold_closing_axis` holds that frame's grasp point and wrist pose too.
-2. **Closing axis from the fused tips**: as offline, the gap's direction is that of the thumb and
-   index tips fused in the hand frame over the frames seen so far, weighted by their uncertainty
-   along and across their lines of sight (:class:`servo.teleop.tip_fusion.TipFusion`, time constant
-   ``axis_smoothing_s``), its length that of the short average. A pinch is held while the wrist
+2. **Grasp point and closing axis from the fused tips**: as offline
+   (:func:`servo.teleop.tip_fusion.fused_grasp`), the grasp point is the midpoint and the gap's
+   direction that of the thumb and index tips fused in the hand frame over the frames seen so far,
+   weighted by their uncertainty along and across their lines of sight
+   (:class:`servo.teleop.tip_fusion.TipFusion`, time constant ``axis_smoothing_s``), the gap's
+   length that of the short average. A pinch is held while the wrist
    moves, and the frames' lines of sight triangulate the tips (without it, the live closing axis swung
    by tens of degrees a second and its image rate drove the arm off the three points' pose).
 3. **Grasp pose in the robot world** by the setup's mapping
@@ -52,7 +54,7 @@ from handposture.track import TrackFrame
 from ..teleop.clutch import clutch_pose
 from ..teleop.grasp import GraspSample, HandGrasp, grasp_sample_from_hand, hand_grasp
 from ..teleop.mapping import ServoSetup
-from ..teleop.tip_fusion import TipFusion, fused_gap
+from ..teleop.tip_fusion import TipFusion, fused_grasp
 
 #: Alpha of the alpha-beta filter (share of the innovation taken by the value).
 ALPHA = 0.5
@@ -168,13 +170,14 @@ class CausalDesiredGrasp:
             return gap
         return gap if self._wide_direction is None else self._wide_direction * length
 
-    def _smooth_hand(self, g: HandGrasp, t_s: float, fused: np.ndarray | None = None) -> HandGrasp:
-        """Steps 1 and 2: the gap turned to the fused tips' direction (``fused``, the fused
-        thumb-to-index vector, by :func:`servo.teleop.tip_fusion.fused_gap` as offline),
-        the closing axis held, then the exponentially weighted means of the module docstring in the
-        hand frame, the gap's direction kept."""
-        turned = fused is not None and float(np.linalg.norm(fused)) > 1e-9
-        raw_gap = self._hold_axis(fused_gap(g.gap_hand_m, fused))
+    def _smooth_hand(self, g: HandGrasp, t_s: float, tips: np.ndarray | None = None) -> HandGrasp:
+        """Steps 1 and 2: the grasp point and gap of the fused ``tips`` (2, 3)
+        (:func:`servo.teleop.tip_fusion.fused_grasp`, as offline), the closing axis held, then the
+        exponentially weighted means of the module docstring in the hand frame, the gap's direction
+        kept."""
+        turned = tips is not None and float(np.linalg.norm(tips[1] - tips[0])) > 1e-9
+        g = fused_grasp(g, tips)
+        raw_gap = self._hold_axis(g.gap_hand_m)
         tau = self.setup.hand_smoothing_s
         if tau <= 0:
             return HandGrasp(g.rotation, g.translation_m, g.point_hand_m.copy(), raw_gap, g.weight)
@@ -195,7 +198,7 @@ class CausalDesiredGrasp:
         g = hand_grasp(frame)
         if g is None:
             return None
-        g = self._smooth_hand(g, t_s, None if tips is None else tips[1] - tips[0])
+        g = self._smooth_hand(g, t_s, tips)
         return self.clutched(grasp_sample_from_hand(g, self.model, self.setup, self.mapping,
                                                     self.aperture_range_m))
 

@@ -45,7 +45,7 @@ from handposture.values import frozen_array
 from ..errors import DesiredTrajectoryError
 from .grasp import GraspSample, grasp_sample_from_hand, hand_grasp, hold_closing_axis, smooth_hand_grasps
 from .mapping import ServoSetup
-from .tip_fusion import fused_gaps, with_fused_axes
+from .tip_fusion import fused_tips, with_fused_tips
 
 #: Labels of where each desired sample came from.
 SOURCES = ("tracked", "bridged", "held")
@@ -231,7 +231,7 @@ def desired_from_track(frames: Sequence[TrackFrame], model: HandModel, setup: Se
     mapping = setup.transform_handcam_to_robot(hand_camera)
     grasps = [hand_grasp(f) for f in frames]
     if setup.axis_smoothing_s > 0:
-        grasps = with_fused_axes(grasps, fused_gaps(frames, times, setup.axis_smoothing_s))
+        grasps = with_fused_tips(grasps, fused_tips(frames, times, setup.axis_smoothing_s))
     grasps = hold_closing_axis(grasps, setup.axis_min_gap_m)
     grasps = smooth_hand_grasps(times, grasps, setup.hand_smoothing_s)
     samples = [None if g is None else grasp_sample_from_hand(g, model, setup, mapping, aperture_range_m)

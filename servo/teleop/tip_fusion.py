@@ -121,15 +121,15 @@ class TipFusion:
         return np.linalg.solve(self._A, self._b[..., None])[..., 0]
 
 
-def fused_gaps(frames, times_s: np.ndarray, tau_s: float) -> list[np.ndarray | None]:
-    """The fused thumb-to-index vector (3,) in the hand frame at each frame (causal), None where no
+def fused_tips(frames, times_s: np.ndarray, tau_s: float) -> list[np.ndarray | None]:
+    """The fused thumb and index tips (2, 3) in the hand frame at each frame (causal), None where no
     fusion exists yet or the frame has no usable posture."""
     fusion = TipFusion(tau_s)
     out: list[np.ndarray | None] = []
     for frame, t in zip(frames, times_s, strict=True):
         tips = fusion.update(frame, float(t))
         usable = frame.ok and frame.posture is not None and frame.points_camera_m is not None
-        out.append(None if tips is None or not usable else tips[1] - tips[0])
+        out.append(None if tips is None or not usable else tips)
     return out
 
 
@@ -144,8 +144,15 @@ def fused_gap(gap_hand_m: np.ndarray, fused: np.ndarray | None) -> np.ndarray:
     return fused / n * float(np.linalg.norm(gap))
 
 
-def with_fused_axes(grasps: list[HandGrasp | None], gaps: list[np.ndarray | None]) -> list[HandGrasp | None]:
-    """``grasps`` with each gap turned to the fused direction (:func:`fused_gaps`, :func:`fused_gap`)."""
-    return [g if g is None or f is None else
-            HandGrasp(g.rotation, g.translation_m, g.point_hand_m, fused_gap(g.gap_hand_m, f), g.weight)
-            for g, f in zip(grasps, gaps, strict=True)]
+def fused_grasp(grasp: HandGrasp, tips: np.ndarray | None) -> HandGrasp:
+    """``grasp`` with its grasp point at the fused tips' midpoint and its gap turned to their
+    direction (:func:`fused_gap`, the length kept); ``grasp`` itself without fused tips."""
+    if tips is None:
+        return grasp
+    return HandGrasp(grasp.rotation, grasp.translation_m, 0.5 * (tips[0] + tips[1]),
+                     fused_gap(grasp.gap_hand_m, tips[1] - tips[0]), grasp.weight)
+
+
+def with_fused_tips(grasps: list[HandGrasp | None], tips: list[np.ndarray | None]) -> list[HandGrasp | None]:
+    """``grasps`` with the fused tips' point and direction (:func:`fused_tips`, :func:`fused_grasp`)."""
+    return [None if g is None else fused_grasp(g, f) for g, f in zip(grasps, tips, strict=True)]
