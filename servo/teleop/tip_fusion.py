@@ -43,11 +43,13 @@ ACROSS_FLOOR_M = 0.001
 #: its line of sight persists from frame to frame (the same member of the finger's family is chosen
 #: again) far longer than its error across it: fitting ``exp(-lag / T)`` to their lag correlations
 #: on 97 grasp demonstrations gives ``T`` 0.8-0.9 s along against 0.3-0.4 s across. Counted frame
-#: by frame as independent, the along measurements would be trusted two to three times too much;
-#: their information is divided by 4 (the factor 2; not applied to a track that states no
-#: uncertainty, :data:`DEFAULT_SIGMA_M`). Chosen on those demonstrations (closing axis
-#: within 10 deg at closing in 64 % -> 71 %), checked on 34 others (62 % -> 71 %).
-ALONG_DECORRELATION = 2.0
+#: by frame as independent, the along measurements would be trusted 2.1-2.7 times too much (the
+#: ratio of the ``T``); their information is divided by 1.5^2 = 2.25 (not applied to a track that
+#: states no uncertainty, :data:`DEFAULT_SIGMA_M`). Measured on grasp trials 0-99 (3 points):
+#: factors 1, 1.5 and 2 give 57, 61 and 60 % success, closing axes of 7.8, 6.4 and 5.0 deg median,
+#: and 2, 3 and 7 trials with a wrong-pose event (a larger factor trusts the triangulation more,
+#: whose estimate then swings from frame to frame, and the desired pose with it).
+ALONG_DECORRELATION = 1.5
 
 #: Standard deviations (along, across) of a tip whose track states none (a track from another
 #: tracker, or the truth), metres.
