@@ -63,7 +63,7 @@ def _figures(result) -> dict:
     return {"latency_ms": m["latency_ms"], "tracker_ms_p50": m["tracker_ms"]["p50"],
             "frames_published": m["frames_published"], "frames_dropped": m["frames_dropped"],
             "missed_deadlines": m["missed_deadlines"], "control_steps": m["control_steps"],
-            "jitter_ms_p99": m["control_jitter_ms"]["p99"],
+            "jitter_ms_p99": m["control_jitter_ms"]["p99"], "control_realtime": m["control_realtime"],
             "feature_error_px_rms": m["feature_error_px_rms"], "end_reason": result.end_reason}
 
 
@@ -100,8 +100,10 @@ def run(quick: bool = False, progress=None) -> dict:
 
 
 def table(results: dict) -> str:
+    realtime = sum(bool(r.get("control_realtime")) for r in results["seeds"])
     lines = [f"source {results['source']}, {results['feature_set']} points, "
-             f"{results['control_rate_hz']:g} Hz control; targets: latency p50 <= 10 ms, p99 <= 30 ms, "
+             f"{results['control_rate_hz']:g} Hz control (real-time policy granted in {realtime} of "
+             f"{len(results['seeds'])} runs); targets: latency p50 <= 10 ms, p99 <= 30 ms, "
              "0 missed deadlines",
              f"{'seed':>4} {'lat p50':>7} {'p95':>6} {'p99':>6} {'track':>6} {'drops':>5} {'missed':>6} "
              f"{'jit p99':>7} {'feat px':>7}  live grasp / offline grasp"]

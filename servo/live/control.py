@@ -29,6 +29,7 @@ import pinocchio as pin
 
 from ..errors import ServoError
 from .causal_desired import DesiredState
+from .priority import make_realtime
 from .robot_interface import RobotInterface
 
 #: Time step of the finite difference giving ``ṡ*``, seconds.
@@ -126,6 +127,8 @@ class ControlThread:
         self.log = StepLog()
         self.full = False
         self.error: str | None = None
+        #: Whether the thread runs under the real-time policy (:func:`servo.live.priority.make_realtime`).
+        self.realtime = False
         self.start_time_s: float | None = None
         self._stop = threading.Event()
         self._thread = threading.Thread(target=self._run, name="control", daemon=True)
@@ -149,6 +152,7 @@ class ControlThread:
         return self._thread.is_alive()
 
     def _run(self) -> None:
+        self.realtime = make_realtime()
         t0 = self.start_time_s = time.perf_counter()
         k = 0
         fresh = self.mailbox.fresh

@@ -9,7 +9,8 @@ Threads:
   control thread; before the first one it moves the arm to the inverse kinematics of the first
   desired pose (:meth:`RobotInterface.move_to`) and starts the control thread;
 * the **control thread** (:class:`servo.live.control.ControlThread`) runs the controller at its own
-  rate on the newest desired state, extrapolated between frames, and commands the arm.
+  rate on the newest desired state, extrapolated between frames, and commands the arm; it asks for
+  the real-time policy and the capture thread yields (:mod:`servo.live.priority`).
 
 The loop ends at the end of a file, on Ctrl-C (or SIGTERM), after ``max_duration_s``, or when the
 source has delivered no frame for ``source_timeout_s``; after ``hold_after_s`` without a frame the arm
@@ -245,6 +246,7 @@ def _measures(run: _Run, capture: LatestFrame) -> dict:
                         len(run.frames), s[active] if active.any() else s[:0],
                         s_star[active] if active.any() else s_star[:0], run.control.dt)
     out["frames_tracked_ok"] = int(sum(f.ok for f in run.frames))
+    out["control_realtime"] = bool(run.control.realtime)
     out["held_steps"] = int((~active).sum())
     out["hold_events"] = run.hold_events
     return out

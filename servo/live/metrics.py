@@ -76,6 +76,8 @@ def describe(measures: dict) -> str:
     return (f"latency p50 {lat['p50']:.1f} / p95 {lat['p95']:.1f} / p99 {lat['p99']:.1f} ms (n {lat['n']}); "
             f"tracker {trk['p50']:.1f} ms median, {trk['max']:.1f} max; frames {measures['frames_taken']} "
             f"taken, {measures['frames_dropped']} dropped; control {measures['control_steps']} steps at "
-            f"{1000 / measures['control_period_ms']:.0f} Hz, jitter p99 {jit['p99']:.2f} ms, "
+            f"{1000 / measures['control_period_ms']:.0f} Hz"
+            f"{' (real-time policy)' if measures.get('control_realtime') else ''}, "
+            f"jitter p99 {jit['p99']:.2f} ms, "
             f"{measures['missed_deadlines']} missed deadlines; feature error "
             f"{measures['feature_error_px_rms']:.2f} px RMS")

@@ -30,6 +30,7 @@ import cv2
 import numpy as np
 
 from ..errors import ServoError
+from .priority import lower_priority
 
 #: Image suffixes read from a folder, in name order.
 IMAGE_SUFFIXES = (".png", ".jpg", ".jpeg")
@@ -237,6 +238,7 @@ class LatestFrame:
 
     def _run(self) -> None:
         index = 0
+        lower_priority()  # decoding yields to the control thread and the tracker
         try:
             while not self._stop.is_set() and (self.max_frames is None or index < self.max_frames):
                 if self.realtime and not self.reader.paced:
