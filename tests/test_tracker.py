@@ -61,8 +61,8 @@ def test_rendered_sequence_and_reacquisition():
 
 def test_all_finger_fk_matches_kinematics(model):
     """The tracker's one-shot FK of the five fingers equals handposture.kinematics per finger."""
+    from handposture.hand_points_fk import HandPointsFK
     from handposture.kinematics import hand_points_camera
-    from handposture.tracker import HandPointsFK
 
     fk = HandPointsFK(model)
     rng = np.random.default_rng(11)
