@@ -36,12 +36,6 @@ from .thumb_ik import thumb_ik
 #: Samples of the line of sight for the thumb tip's depth spread (ThumbSolver.depth_spread).
 SPREAD_SAMPLES = 13
 
-#: Weight of the posterior mean against the prediction's point in ThumbSolver.fit_mean (measured:
-#: 1 alone made the grasp trials' thumbs better but lost the static pinch of another renderer's
-#: sample, which the prediction's point holds; the average of the two is better than either on five
-#: of the seven samples, see ThumbSolver.fit_mean).
-MEAN_WEIGHT = 0.5
-
 
 def _thumb_tip(d, q0: float, q1: float, q2: float):
     """Thumb tip in the hand frame and its Jacobian columns, plain floats (``q3 = q2``)."""
@@ -223,47 +217,6 @@ class ThumbSolver:
         k = int(np.argmax(np.where(res.reachable, total, -np.inf)))
         return ThumbFit(res.q_rad[k], True, 0.0, float(lams[k]),
                         weighted_spread(lams, res.reachable, loglik))
-
-    def fit_mean(self, rotation: np.ndarray, translation_m: np.ndarray, ray_camera: np.ndarray,
-                 score=None, predicted_rad: np.ndarray | None = None) -> ThumbFit:
-        """The tip at the average of two estimates of its distance along the line of sight.
-
-        Over the reachable samples ``lambda_s`` of the line of sight (:meth:`fit_scored`'s), with
-        weights ``w_s = exp(score(q_s))`` (uniform without ``score``), the posterior mean
-        ``lambda_bar = sum_s w_s lambda_s / sum_s w_s`` (the least-squares depth when every
-        reachable point is a priori as likely) and the prediction's point ``lambda_p`` (:meth:`fit`,
-        or :meth:`fit_scored` with a score: the reachable point nearest the predicted plane of
-        motion or posture) are averaged, ``lambda_hat = m lambda_bar + (1 - m) lambda_p`` with
-        ``m`` :data:`MEAN_WEIGHT`. The prediction's point holds a still thumb once found, but its
-        error persists from frame to frame; the posterior mean forgets it. Measured (thumb tip,
-        median, visible frames): on the seven samples of another renderer 5.3 / 25.9 / 5.6 / 7.2 /
-        6.2 / 7.5 / 17.6 mm with the prediction's point alone, 3.7 / 11.4 / 6.2 / 17.0 / 5.4 / 3.5
-        / 10.3 mm with the average (dim, large, open-close, pinch, wander, wave, webcam); grasp
-        trials 0-99, 3 points, 61 -> 64 % success. The angles are the inverse kinematics of that
-        point (from the nearest reachable sample), or that sample's where it falls between two
-        reachable stretches. :meth:`fit` when none is reachable.
-        """
-        R = np.asarray(rotation, float)
-        t = np.asarray(translation_m, float)
-        pred = self.finger.rest_rad if predicted_rad is None else np.asarray(predicted_rad, float)
-        o, d, lam = self._plane_crossing(R, t, ray_camera, pred)
-        lams, res = self._along_line_of_sight(o, d, lam, pred, project=False)
-        keep = np.asarray(res.reachable, bool)
-        if not np.any(keep):
-            return self.fit(R, t, ray_camera, predicted_rad)
-        loglik = np.zeros(len(lams)) if score is None else np.asarray(score(res.q_rad), float)
-        ll = np.where(keep, loglik, -np.inf)
-        w = np.exp(ll - ll.max())
-        mean = float(w @ lams / w.sum())
-        if MEAN_WEIGHT < 1.0:
-            base = self.fit(R, t, ray_camera, predicted_rad) if score is None else \
-                self.fit_scored(R, t, ray_camera, score, predicted_rad)
-            if base.reachable:
-                mean = MEAN_WEIGHT * mean + (1.0 - MEAN_WEIGHT) * base.depth_m
-        k = int(np.argmin(np.where(keep, np.abs(lams - mean), np.inf)))
-        q = thumb_ik_point(self.finger, o + mean * d, res.q_rad[k])
-        q, depth = (res.q_rad[k], float(lams[k])) if q is None else (q, mean)
-        return ThumbFit(q, True, 0.0, depth, weighted_spread(lams, keep, loglik))
 
     def depth_spread(self, rotation: np.ndarray, translation_m: np.ndarray, ray_camera: np.ndarray,
                      predicted_rad: np.ndarray | None = None) -> float:

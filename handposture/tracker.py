@@ -13,6 +13,7 @@ so the hand is picked up again when it comes back.
 from __future__ import annotations
 
 import math
+from dataclasses import replace
 
 import numpy as np
 
@@ -236,16 +237,15 @@ class HandTracker:
         return direction_log_likelihood(np.arctan2(d[:, 1], d[:, 0]), direction)
 
     def _fit_thumb(self, image_bgr, cues: CueSet, cue_pred, R, t, ray, q_pred):
-        """The thumb (:meth:`ThumbSolver.fit_mean`): along its line of sight, the average of the
-        posterior mean over the reachable part (weighted by the attachment direction when it is
-        seen, as the fingers, :meth:`_fit_fingers`) and the point nearest the prediction."""
+        """The thumb (:class:`ThumbSolver`): along its line of sight by the attachment direction when
+        it is seen (as the fingers, :meth:`_fit_fingers`), else where the predicted plane meets it."""
         direction = self._attachment_directions(image_bgr, cues, cue_pred, fingers=(0,))[0] \
             if self.directions else math.nan
-        score = None
-        if math.isfinite(direction):
-            def score(q):
-                return self._direction_loglik(0, q, R, t, direction)
-        return self.thumb.fit_mean(R, t, ray, score, q_pred)
+        if not math.isfinite(direction):
+            fit = self.thumb.fit(R, t, ray, q_pred)
+            return replace(fit, depth_sigma_m=self.thumb.depth_spread(R, t, ray, q_pred))
+        return self.thumb.fit_scored(R, t, ray, lambda q: self._direction_loglik(0, q, R, t, direction),
+                                     q_pred)
 
     def _attachment_directions(self, image_bgr: np.ndarray, cues: CueSet,
                                cue_pred: CuePrediction | None, fingers=(1, 2, 3, 4)) -> np.ndarray:
