@@ -165,26 +165,42 @@ def _windowed_means(t: np.ndarray, w0: np.ndarray, arrays: tuple[np.ndarray, ...
     return outs
 
 
-def hold_closing_axis(grasps: Sequence[HandGrasp | None], min_gap_m: float) -> list[HandGrasp | None]:
+#: A held pinch (tips closer than ``axis_min_gap_m``) is let go only once the tips have been that far
+#: apart again for this long, seconds: a closed pinch's tracked gap spikes above the threshold for a
+#: frame or three (a tip cue misplaced in depth), and each spike used to become the new grasp pose
+#: (trial 78: the desired orientation turned at up to 290 deg/s after the grasp had closed).
+HOLD_RELEASE_S = 0.2
+
+
+def hold_closing_axis(grasps: Sequence[HandGrasp | None], min_gap_m: float,
+                      times_s: Sequence[float] | None = None,
+                      release_s: float = HOLD_RELEASE_S) -> list[HandGrasp | None]:
     """Hold the grasp pose of the last frame whose tips were ``min_gap_m`` apart or more.
 
     As a pinch closes, the thumb and index tips meet and the direction between them stops being a
     grasp axis (with a tracker's centimetre of depth error it can swing by any angle), and the hand
     turns little. For frames whose tip gap is shorter, the wrist pose, grasp point and axis direction
     of the last wider frame are kept (the next wider one before the first) with the frame's own gap
-    length: the gripper closes where the pinch began to close.
+    length: the gripper closes where the pinch began to close. Once held, the pinch is let go only
+    when the tips have stayed ``min_gap_m`` apart for ``release_s`` (frame times ``times_s``; 30 fps
+    without them): the frames before that are held too.
     """
     out = list(grasps)
     wide = [i for i, g in enumerate(grasps) if g is not None and np.linalg.norm(g.gap_hand_m) >= min_gap_m]
     if not wide or min_gap_m <= 0:
         return out
-    last_wide = wide[0]  # before the first wide frame: the next one
+    t = np.arange(len(grasps)) / 30.0 if times_s is None else np.asarray(times_s, dtype=float)
+    last_wide, held, reopened = wide[0], False, None  # before the first wide frame: the next one
     for i, g in enumerate(grasps):
         if g is None:
             continue
         if np.linalg.norm(g.gap_hand_m) >= min_gap_m:
-            last_wide = i
-            continue
+            reopened = t[i] if reopened is None else reopened
+            if not held or t[i] - reopened >= release_s:
+                last_wide, held = i, False
+                continue
+        else:
+            held, reopened = True, None
         ref = grasps[last_wide]
         direction = ref.gap_hand_m / np.linalg.norm(ref.gap_hand_m)
         out[i] = HandGrasp(ref.rotation, ref.translation_m, ref.point_hand_m,
