@@ -56,3 +56,20 @@ def test_the_live_hold_holds_the_same_frames():
         np.testing.assert_allclose(directions[k], A)
     for k in range(release, len(gaps)):
         np.testing.assert_allclose(directions[k], C)
+
+
+def test_a_track_seen_only_in_glimpses_is_refused_with_its_longest_stretch():
+    import pytest
+
+    from servo.errors import DesiredTrajectoryError
+    from servo.teleop.desired import MIN_TRACKED_RUN_S, check_tracked_run
+
+    times = np.arange(90) / 30.0
+    glimpses = [k % 3 == 0 or k % 7 == 0 for k in range(90)]  # runs of 1-2 frames
+    with pytest.raises(DesiredTrajectoryError, match=r"at most 0\.0[37] s at a stretch \(\d+ of 90 frames"):
+        check_tracked_run(times, glimpses)
+    # A run just long enough passes: the frames' own span counts (15 frames at 30 fps = 0.5 s).
+    run = [30 <= k < 30 + int(round(MIN_TRACKED_RUN_S * 30)) for k in range(90)]
+    check_tracked_run(times, run)
+    with pytest.raises(DesiredTrajectoryError):
+        check_tracked_run(times, [30 <= k < 30 + int(round(MIN_TRACKED_RUN_S * 30)) - 1 for k in range(90)])

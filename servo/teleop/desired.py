@@ -56,6 +56,13 @@ MAX_TRACK_DURATION_S = 3600.0
 #: Largest median interval between frames, seconds: a slower track is most likely in milliseconds.
 MAX_MEDIAN_FRAME_INTERVAL_S = 1.0
 
+#: Shortest stretch of consecutive frames with a usable hand posture that a track must hold,
+#: seconds: a hand seen only in glimpses (the back of the hand edge-on to the glove camera, where
+#: three dots no longer fix the palm) gives a trajectory bridged across guesses. On grasp trials
+#: 0-99 every success held the hand for 2 s at a stretch or more; the tracks refused (longest
+#: stretch 0.07-0.33 s) all failed anyway, one of them leading a point out of the field of view.
+MIN_TRACKED_RUN_S = 0.5
+
 #: Times sampled at once by :meth:`DesiredTrajectory.sample` (bounds its temporaries).
 SAMPLE_CHUNK = 4096
 
@@ -242,8 +249,35 @@ def desired_from_track(frames: Sequence[TrackFrame], model: HandModel, setup: Se
         raise DesiredTrajectoryError(
             f"no frame of the track has a usable hand posture ({len(frames)} frames; reasons: "
             f"{'; '.join(reasons[:3])}); check the video, calibration and hand model")
+    check_tracked_run(times, [s is not None for s in samples])
     accepted, bridge_until = _accept_samples(samples, good, times, setup, confirm)
     return _fill_frames(samples, accepted, bridge_until, times, setup)
+
+
+def check_tracked_run(times_s: np.ndarray, usable: Sequence[bool],
+                      min_run_s: float = MIN_TRACKED_RUN_S) -> None:
+    """Refuse a track whose longest stretch of consecutive usable frames is shorter than ``min_run_s``
+    (its duration ``t_last - t_first``, plus one median frame interval for the frames' own span).
+
+    Raises
+    ------
+    DesiredTrajectoryError
+        Naming the longest stretch, the usable frames and what to check.
+    """
+    t = np.asarray(times_s, dtype=float)
+    frame_s = float(np.median(np.diff(t))) if len(t) > 1 else 0.0
+    best, start = 0.0, None
+    for i, ok in enumerate(usable):
+        if ok:
+            start = i if start is None else start
+            best = max(best, float(t[i] - t[start]) + frame_s)
+        else:
+            start = None
+    if best + 1e-9 < min_run_s:
+        raise DesiredTrajectoryError(
+            f"the hand is tracked for at most {best:.2f} s at a stretch ({sum(map(bool, usable))} of "
+            f"{len(usable)} frames usable), under the {min_run_s:g} s a grasp needs; check that the "
+            f"glove camera sees the back of the hand (the three dots), and the lighting")
 
 
 def _frame_times(frames: Sequence[TrackFrame], check_timing: bool) -> np.ndarray:
