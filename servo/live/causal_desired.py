@@ -52,7 +52,7 @@ from handposture.model import HandModel
 from handposture.track import TrackFrame
 
 from ..teleop.clutch import clutch_pose
-from ..teleop.grasp import HOLD_RELEASE_S, GraspSample, HandGrasp, grasp_sample_from_hand, hand_grasp
+from ..teleop.grasp import GraspSample, HandGrasp, PinchHold, grasp_sample_from_hand, hand_grasp
 from ..teleop.mapping import ServoSetup
 from ..teleop.tip_fusion import TipFusion, fused_grasp
 
@@ -155,7 +155,7 @@ class CausalDesiredGrasp:
         self._short: tuple[np.ndarray, float] | None = None  # weighted sums of (point, gap), weights
         self._fusion = TipFusion(setup.axis_smoothing_s) if setup.axis_smoothing_s > 0 else None
         self._wide_direction: np.ndarray | None = None
-        self._held, self._reopened = False, None  # the closing-axis hold (see _hold_axis)
+        self._hold = PinchHold(setup.axis_min_gap_m)  # the closing-axis hold (see _hold_axis)
         self._t_hand: float | None = None
         self.tracked = 0
         self.held = 0
@@ -163,20 +163,16 @@ class CausalDesiredGrasp:
     def _hold_axis(self, gap: np.ndarray, t_s: float) -> np.ndarray:
         """The closing-axis hold on a frame's own gap, before smoothing: below ``axis_min_gap_m`` the
         direction of the last wider gap, with this gap's length, until the tips have been that far
-        apart again for :data:`servo.teleop.grasp.HOLD_RELEASE_S`. Offline,
+        apart again for :data:`servo.teleop.grasp.HOLD_RELEASE_S` (the same
+        :class:`servo.teleop.grasp.PinchHold` as offline). Offline,
         :func:`servo.teleop.grasp.hold_closing_axis` also keeps that wider frame's grasp point and wrist
         pose (and holds the first frames on the next wider one); live, only the direction is held."""
         length = float(np.linalg.norm(gap))
         if self.setup.axis_min_gap_m <= 0:
             return gap
-        if length >= self.setup.axis_min_gap_m:
-            self._reopened = t_s if self._reopened is None else self._reopened
-            if not self._held or t_s - self._reopened >= HOLD_RELEASE_S:
-                self._held = False
-                self._wide_direction = gap / max(length, 1e-12)
-                return gap
-        else:
-            self._held, self._reopened = self._wide_direction is not None, None
+        if self._hold.apart(length, t_s, can_hold=self._wide_direction is not None):
+            self._wide_direction = gap / max(length, 1e-12)
+            return gap
         return gap if self._wide_direction is None else self._wide_direction * length
 
     def _smooth_hand(self, g: HandGrasp, t_s: float, tips: np.ndarray | None = None) -> HandGrasp:

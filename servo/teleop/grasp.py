@@ -172,6 +172,32 @@ def _windowed_means(t: np.ndarray, w0: np.ndarray, arrays: tuple[np.ndarray, ...
 HOLD_RELEASE_S = 0.2
 
 
+class PinchHold:
+    """The closing-axis hold's state: whether each frame's tips count as apart, with the release time.
+
+    A frame is *apart* when its tip gap is at least ``min_gap_m``, except while a pinch is held: a
+    narrow frame holds it (when there is a wider frame to hold, ``can_hold``), and a held pinch is
+    let go only once the tips have stayed apart for ``release_s``. One state machine for the offline
+    :func:`hold_closing_axis` and the live :class:`servo.live.causal_desired.CausalDesiredGrasp`.
+    """
+
+    def __init__(self, min_gap_m: float, release_s: float = HOLD_RELEASE_S):
+        self.min_gap_m, self.release_s = float(min_gap_m), float(release_s)
+        self.held = False
+        self._reopened: float | None = None
+
+    def apart(self, gap_m: float, t_s: float, can_hold: bool = True) -> bool:
+        """Whether the frame at ``t_s`` with tip gap ``gap_m`` defines the grasp (else it is held)."""
+        if gap_m >= self.min_gap_m:
+            self._reopened = t_s if self._reopened is None else self._reopened
+            if not self.held or t_s - self._reopened >= self.release_s:
+                self.held = False
+                return True
+            return False
+        self.held, self._reopened = can_hold, None
+        return False
+
+
 def hold_closing_axis(grasps: Sequence[HandGrasp | None], min_gap_m: float,
                       times_s: Sequence[float] | None = None,
                       release_s: float = HOLD_RELEASE_S) -> list[HandGrasp | None]:
@@ -183,24 +209,21 @@ def hold_closing_axis(grasps: Sequence[HandGrasp | None], min_gap_m: float,
     of the last wider frame are kept (the next wider one before the first) with the frame's own gap
     length: the gripper closes where the pinch began to close. Once held, the pinch is let go only
     when the tips have stayed ``min_gap_m`` apart for ``release_s`` (frame times ``times_s``; 30 fps
-    without them): the frames before that are held too.
+    without them): the frames before that are held too (:class:`PinchHold`).
     """
     out = list(grasps)
     wide = [i for i, g in enumerate(grasps) if g is not None and np.linalg.norm(g.gap_hand_m) >= min_gap_m]
     if not wide or min_gap_m <= 0:
         return out
     t = np.arange(len(grasps)) / 30.0 if times_s is None else np.asarray(times_s, dtype=float)
-    last_wide, held, reopened = wide[0], False, None  # before the first wide frame: the next one
+    hold = PinchHold(min_gap_m, release_s)
+    last_wide = wide[0]  # before the first wide frame: the next one
     for i, g in enumerate(grasps):
         if g is None:
             continue
-        if np.linalg.norm(g.gap_hand_m) >= min_gap_m:
-            reopened = t[i] if reopened is None else reopened
-            if not held or t[i] - reopened >= release_s:
-                last_wide, held = i, False
-                continue
-        else:
-            held, reopened = True, None
+        if hold.apart(float(np.linalg.norm(g.gap_hand_m)), float(t[i])):
+            last_wide = i
+            continue
         ref = grasps[last_wide]
         direction = ref.gap_hand_m / np.linalg.norm(ref.gap_hand_m)
         out[i] = HandGrasp(ref.rotation, ref.translation_m, ref.point_hand_m,
