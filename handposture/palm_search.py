@@ -85,7 +85,7 @@ class PalmSearch:
         self._dots_centre = np.asarray(model.markers_hand_m, float).mean(axis=0)
         self._facing_sin = math.sin(math.radians(FACING_MARGIN_DEG))
         self.view: GloveView | None = None
-        self._glove: dict[int, tuple[WristPose, float]] = {}
+        self._glove: dict[int, tuple[WristPose, float]] = {}  # glove_fraction's, for the observed frame
         self.evidence = 0.0
         self._rays: tuple[CueSet, np.ndarray] | None = None  # tip_rays' cache: the last cues, their rays
         self._scores: dict[tuple[int, bool], tuple[WristPose, float]] = {}  # pose_score's, for those cues
@@ -98,7 +98,7 @@ class PalmSearch:
         (:mod:`handposture.glove_evidence`); None: no such evidence."""
         self.view = view
         self._scores = {}
-        self._glove: dict[int, tuple[WristPose, float]] = {}  # glove_fraction's, for this frame
+        self._glove = {}  # glove_fraction's, for this frame
 
     def facing(self, pose: WristPose) -> bool:
         """Whether the back of the hand (the dots' side, ``-Y``) is turned to the camera: the angle
@@ -138,14 +138,14 @@ class PalmSearch:
         ``10 sum_k min(u_k, 1) + c + P + 100 [back of the hand turned away]``, where ``u_k`` is how
         far (in margin units, see :mod:`fingers`) finger ``k``'s best abduction candidate is from
         reaching its tip's line of sight, ``c`` the distance of the lines of sight to the fingers'
-        reach (:func:`tip_consistency`) and ``P`` (0 to 20) the penalty of a palm put off the dark
+        reach (:func:`tip_consistency`) and ``P`` (0 to 30) the penalty of a palm put off the dark
         glove of the observed frame (:func:`~handposture.glove_evidence.glove_penalty`, see
         :meth:`observe`). Each finger's term is capped and, with three or more fingers seen, the
         worst one is dropped, so that one wrong tip cue (a highlight taken for another colour)
-        cannot outvote the others. The tip terms stay below 100, so a pose
-        turned away never beats one facing the camera: with ``full`` False it is not scored
-        further (``inf``). A pose scored again on the same cues (the tracked one, by the tracker and
-        by :meth:`other_branch`) is not computed twice.
+        cannot outvote the others. The other terms stay below 100, so a pose turned away never
+        beats one facing the camera: with ``full`` False it is not scored further (``inf``). A pose
+        scored again on the same cues and frame (the tracked one, by the tracker and by
+        :meth:`other_branch`) is not computed twice.
         """
         rays = self.tip_rays(cues)
         memo = self._scores.get((id(pose), full))

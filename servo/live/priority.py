@@ -37,7 +37,7 @@ def make_realtime(priority: int = CONTROL_RT_PRIORITY) -> bool:
 def lower_priority(niceness: int = CAPTURE_NICENESS) -> bool:
     """Raise the calling thread's niceness by ``niceness``; whether it was applied."""
     setter = getattr(os, "setpriority", None)
-    if setter is None or not hasattr(threading, "get_native_id"):
+    if setter is None:  # not on this platform (Windows)
         return False
     tid = threading.get_native_id()
     try:

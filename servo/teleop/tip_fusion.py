@@ -69,12 +69,11 @@ def tip_information(frame: TrackFrame, finger: int) -> tuple[np.ndarray, np.ndar
     if not (np.all(np.isfinite(p)) and depth > 0):
         return None
     d = R.T @ (p / depth)
-    if frame.tip_sigma_m is None:  # no stated uncertainty: the stand-in values as they are
-        along, across = DEFAULT_SIGMA_M
-    else:
-        along, across = frame.tip_sigma_m[finger]
-        along = ALONG_DECORRELATION * max(float(along), ACROSS_FLOOR_M)
+    stated = frame.tip_sigma_m is not None  # else the stand-in values, as they are
+    along, across = frame.tip_sigma_m[finger] if stated else DEFAULT_SIGMA_M
     along, across = max(float(along), ACROSS_FLOOR_M), max(float(across), ACROSS_FLOOR_M)
+    if stated:
+        along *= ALONG_DECORRELATION
     dd = np.outer(d, d)
     return R.T @ (p - t), dd / along ** 2 + (np.eye(3) - dd) / across ** 2
 
