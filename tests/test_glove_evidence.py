@@ -1,7 +1,6 @@
 """The dark glove as evidence for a wrist pose (handposture.glove_evidence) and its use by the tracker."""
 
 import math
-from dataclasses import replace
 
 import numpy as np
 import pytest
@@ -91,12 +90,11 @@ def test_penalty_is_linear_below_the_least_fraction():
 
 def _trial_56_demo():
     from servo.experiments.trial_config import TrialConfig
-    from servo.experiments.trials import _model, _setup, trial_demonstration, trial_glove_camera, trial_grasp
+    from servo.experiments.trials import _model, _setup, trial_demonstration, with_trial_glove_camera
 
-    config = TrialConfig(feature_sets=("3",))
-    model, setup = _model(), _setup(config.setup_path)
-    config = replace(config, glove_camera=trial_glove_camera(56, config, setup))
-    return model, config, trial_demonstration(56, config, setup, model, trial_grasp(56, config))
+    model, setup = _model(), _setup(None)
+    config = with_trial_glove_camera(56, TrialConfig(feature_sets=("3",)), setup)
+    return model, config, trial_demonstration(56, config, setup, model)
 
 
 def _wrong_frames(monkeypatch, without_glove: bool, frames: int = 40) -> tuple[int, int]:

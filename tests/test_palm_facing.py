@@ -2,7 +2,6 @@
 views of a grasp trial that a strict edge-on test lost."""
 
 import math
-from dataclasses import replace
 
 import numpy as np
 import pytest
@@ -37,13 +36,12 @@ def test_facing_is_the_angle_to_the_camera_below_90_plus_the_margin(model):
 
 def _wrong_edge_on_frames(monkeypatch, margin_deg: float) -> tuple[int, int]:
     from servo.experiments.trial_config import TrialConfig
-    from servo.experiments.trials import _model, _setup, trial_demonstration, trial_glove_camera, trial_grasp
+    from servo.experiments.trials import _model, _setup, trial_demonstration, with_trial_glove_camera
 
     monkeypatch.setattr(palm_search, "FACING_MARGIN_DEG", margin_deg)
-    config = TrialConfig(feature_sets=("3",))
-    model, setup = _model(), _setup(config.setup_path)
-    config = replace(config, glove_camera=trial_glove_camera(9, config, setup))
-    demo = trial_demonstration(9, config, setup, model, trial_grasp(9, config))
+    model, setup = _model(), _setup(None)
+    config = with_trial_glove_camera(9, TrialConfig(feature_sets=("3",)), setup)
+    demo = trial_demonstration(9, config, setup, model)
     tracker = HandTracker(model, config.glove_camera)
     wrong = ok = 0
     images = render_sequence(demo.sequence, model, config.glove_camera, config.render_options, 9)

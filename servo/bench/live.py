@@ -13,7 +13,6 @@ time), next to the offline trial of the same seed (render, track, smooth, servo)
 from __future__ import annotations
 
 import tempfile
-from dataclasses import replace
 from pathlib import Path
 
 from handposture.render import render_sequence
@@ -29,8 +28,8 @@ from ..experiments.trials import (
     _setup,
     run_trial_record,
     trial_demonstration,
-    trial_glove_camera,
     trial_grasp,
+    with_trial_glove_camera,
 )
 from ..live.session import LiveSession
 
@@ -69,7 +68,7 @@ def _figures(result) -> dict:
 
 def _seed(seed: int, config: TrialConfig, tmp: Path, slow: bool) -> dict:
     """One seed live and offline, on the same demonstration (the trial's glove camera and operator)."""
-    config = replace(config, glove_camera=trial_glove_camera(seed, config, _setup(config.setup_path)))
+    config = with_trial_glove_camera(seed, config, _setup(config.setup_path))
     folder = tmp / f"seed{seed}"
     obj, G, t_close = _render(seed, config, folder)
     live = _live(folder, config)

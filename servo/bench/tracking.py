@@ -14,7 +14,6 @@ same frames (the floor any colour tracker pays once per frame).
 from __future__ import annotations
 
 import time
-from dataclasses import replace
 from pathlib import Path
 
 import cv2
@@ -97,12 +96,12 @@ def _demonstration(seed: int, model):
     """Rendered frames ``(image, truth)`` of trial ``seed``'s demonstration, and the glove camera."""
     from handposture.render import render_sequence
     from servo.experiments.trial_config import TrialConfig
-    from servo.experiments.trials import trial_demonstration, trial_glove_camera
+    from servo.experiments.trials import trial_demonstration, with_trial_glove_camera
     from servo.teleop.mapping import load_setup
 
     config = TrialConfig()
     setup = load_setup(config.setup_path)
-    config = replace(config, glove_camera=trial_glove_camera(seed, config, setup))
+    config = with_trial_glove_camera(seed, config, setup)
     demo = trial_demonstration(seed, config, setup, model)
     frames = list(render_sequence(demo.sequence, model, config.glove_camera, config.render_options, seed))
     return frames, config.glove_camera

@@ -175,6 +175,11 @@ def trial_glove_camera(seed: int, config: TrialConfig, setup) -> PinholeCamera:
     return replace(config.glove_camera, transform_camera_to_world=pose)
 
 
+def with_trial_glove_camera(seed: int, config: TrialConfig, setup) -> TrialConfig:
+    """``config`` with trial ``seed``'s glove camera (:func:`trial_glove_camera`) in place of its own."""
+    return replace(config, glove_camera=trial_glove_camera(seed, config, setup))
+
+
 def trial_operator(seed: int, config: TrialConfig) -> OperatorStyle:
     """How trial ``seed``'s operator moves: drawn from ``config.operator`` (a generator of its own),
     or exactly as planned when it is None."""
@@ -207,7 +212,7 @@ def run_trial_record(seed: int, config: TrialConfig) -> list[TrialRecord]:
         config = with_random_imperfections(seed, config)
     model, arm, scene = _model(), _arm(config.robot), _scene(config.robot)
     setup = _setup(config.setup_path)
-    config = replace(config, glove_camera=trial_glove_camera(seed, config, setup))
+    config = with_trial_glove_camera(seed, config, setup)
     grasp = trial_grasp(seed, config)
     _, obj, G, _ = grasp
     operator = trial_operator(seed, config)
