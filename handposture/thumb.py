@@ -134,6 +134,8 @@ class ThumbFit:
     distance_m: float
     depth_m: float
     depth_sigma_m: float = math.nan
+    #: The mean of the tip's distance over the same part of the line of sight (m; NaN where not computed).
+    depth_mean_m: float = math.nan
 
 
 class ThumbSolver:
@@ -215,27 +217,33 @@ class ThumbSolver:
         loglik = np.asarray(score(res.q_rad), float)
         total = loglik - np.sum(((res.q_rad - pred) / span) ** 2, axis=1)
         k = int(np.argmax(np.where(res.reachable, total, -np.inf)))
-        return ThumbFit(res.q_rad[k], True, 0.0, float(lams[k]),
-                        weighted_spread(lams, res.reachable, loglik))
+        mean, sigma = weighted_moments(lams, res.reachable, loglik)
+        return ThumbFit(res.q_rad[k], True, 0.0, float(lams[k]), sigma, mean)
 
-    def depth_spread(self, rotation: np.ndarray, translation_m: np.ndarray, ray_camera: np.ndarray,
-                     predicted_rad: np.ndarray | None = None) -> float:
-        """Standard deviation of the tip's distance along its line of sight over the part of it the
-        thumb reaches (the single cue's ambiguity; NaN when it reaches none)."""
+    def depth_moments(self, rotation: np.ndarray, translation_m: np.ndarray, ray_camera: np.ndarray,
+                      predicted_rad: np.ndarray | None = None) -> tuple[float, float]:
+        """Mean and standard deviation of the tip's distance along its line of sight over the part of
+        it the thumb reaches (the single cue's ambiguity; NaN when it reaches none)."""
         R, t = np.asarray(rotation, float), np.asarray(translation_m, float)
         pred = self.finger.rest_rad if predicted_rad is None else np.asarray(predicted_rad, float)
         o, d, lam = self._plane_crossing(R, t, ray_camera, pred)
         lams, res = self._along_line_of_sight(o, d, lam, pred, samples=SPREAD_SAMPLES, project=False)
-        return weighted_spread(lams, res.reachable, np.zeros(len(lams)))
+        return weighted_moments(lams, res.reachable, np.zeros(len(lams)))
 
 
-def weighted_spread(values: np.ndarray, keep: np.ndarray, loglik: np.ndarray) -> float:
-    """Standard deviation of ``values`` over ``keep`` with weights ``exp(loglik)`` (NaN if none kept)."""
+def weighted_moments(values: np.ndarray, keep: np.ndarray, loglik: np.ndarray) -> tuple[float, float]:
+    """Mean and standard deviation of ``values`` over ``keep`` with weights ``exp(loglik)``,
+    ``mu = sum_k w_k v_k``, ``sigma^2 = sum_k w_k (v_k - mu)^2`` (``w`` normalised; NaN if none kept)."""
     keep = np.asarray(keep, bool)
     if not np.any(keep):
-        return math.nan
+        return math.nan, math.nan
     v, ll = np.asarray(values, float)[keep], np.asarray(loglik, float)[keep]
     w = np.exp(ll - ll.max())
     w /= w.sum()
     mean = float(w @ v)
-    return math.sqrt(max(float(w @ (v - mean) ** 2), 0.0))
+    return mean, math.sqrt(max(float(w @ (v - mean) ** 2), 0.0))
+
+
+def weighted_spread(values: np.ndarray, keep: np.ndarray, loglik: np.ndarray) -> float:
+    """Standard deviation of ``values`` over ``keep`` with weights ``exp(loglik)`` (NaN if none kept)."""
+    return weighted_moments(values, keep, loglik)[1]

@@ -54,6 +54,11 @@ class TrackFrame:
     tip_sigma_m:
         Optional (5, 2): per fingertip, the standard deviation of its position along its line of
         sight and across it, metres (JSON ``tip_sigma_m``: ``{finger: [along, across]}``).
+    tip_mean_camera_m:
+        Optional (5, 3): per seen fingertip, the mean of its position over the finger postures that
+        reach its line of sight (the mean of the distribution ``tip_sigma_m`` is the spread of, where
+        the posture's tip is one member chosen by a rule), in the camera frame, metres; NaN rows where
+        not computed (JSON ``tip_mean_m``: ``{finger: [x, y, z]}``, computed fingers only).
     """
 
     frame: int
@@ -69,6 +74,7 @@ class TrackFrame:
     reason: str | None = None
     visible: dict[str, float] | None = None
     tip_sigma_m: np.ndarray | None = None
+    tip_mean_camera_m: np.ndarray | None = None
 
     def __post_init__(self):
         for name, shape in (("palm_cues_px", (3, 2)), ("tip_cues_px", (5, 2))):
@@ -77,7 +83,7 @@ class TrackFrame:
                 raise TrackFileError(f"{name} must have shape {shape}, got {value.shape}")
             object.__setattr__(self, name, value)
         for name, shape in (("points_camera_m", (5, 4, 3)), ("markers_camera_m", (3, 3)),
-                            ("tip_sigma_m", (5, 2))):
+                            ("tip_sigma_m", (5, 2)), ("tip_mean_camera_m", (5, 3))):
             value = getattr(self, name)
             if value is not None:
                 value = np.array(value, dtype=float)
@@ -120,6 +126,9 @@ class TrackFrame:
             out["visible"] = {k: float(v) for k, v in self.visible.items()}
         if self.tip_sigma_m is not None:
             out["tip_sigma_m"] = {n: self.tip_sigma_m[i].tolist() for i, n in enumerate(FINGER_NAMES)}
+        if self.tip_mean_camera_m is not None:
+            out["tip_mean_m"] = {n: self.tip_mean_camera_m[i].tolist() for i, n in enumerate(FINGER_NAMES)
+                                 if np.all(np.isfinite(self.tip_mean_camera_m[i]))}
         return out
 
     @staticmethod
@@ -147,19 +156,24 @@ class TrackFrame:
             sigma = obj.get("tip_sigma_m")
             sigma = None if sigma is None else np.array(
                 [_finite(sigma[n], f"tip_sigma_m.{n}", bad) for n in FINGER_NAMES], float)
+            mean = obj.get("tip_mean_m")
+            mean = None if mean is None else np.array(
+                [_finite(mean[n], f"tip_mean_m.{n}", bad) if n in mean else [math.nan] * 3
+                 for n in FINGER_NAMES], float)
             return TrackFrame(
                 frame=frame, time_s=time_s, ok=ok, posture=posture, points_camera_m=points,
                 markers_camera_m=markers, palm_cues_px=palm_px, tip_cues_px=tips_px,
                 occluded=tuple(obj.get("occluded") or ()), warnings=tuple(obj.get("warnings") or ()),
                 reason=obj.get("reason"), visible=obj.get("visible"), tip_sigma_m=sigma,
+                tip_mean_camera_m=mean,
             )
         except TrackFileError as exc:
             if str(exc).startswith(where):  # already names the line
                 raise
             raise bad(str(exc)) from None
         except Exception as exc:  # noqa: BLE001
-            raise bad(f"bad 'points', 'palm_markers', 'cues' or 'tip_sigma_m' ({type(exc).__name__}: {exc})"
-                      ) from None
+            raise bad(f"bad 'points', 'palm_markers', 'cues', 'tip_sigma_m' or 'tip_mean_m' "
+                      f"({type(exc).__name__}: {exc})") from None
 
 
 def _frame_time_ok(obj: dict, bad) -> tuple[int, float, bool]:

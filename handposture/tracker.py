@@ -33,7 +33,7 @@ from .palm_pose import choose_solution, palm_pose_solutions
 from .palm_search import SWITCH_MARGIN, PalmHypothesis, PalmSearch
 from .posture import HandPosture, WristPose
 from .smoothing import PostureSmoother
-from .thumb import ThumbSolver, weighted_spread
+from .thumb import ThumbSolver, weighted_moments
 from .track import TrackFrame
 
 #: Frames without the palm after which the history is dropped.
@@ -185,8 +185,9 @@ class HandTracker:
     # -------------------------------------------------------------- fingers
     def _fit_fingers(self, R: np.ndarray, t: np.ndarray, rays: np.ndarray, seen: np.ndarray,
                      q_pred: np.ndarray | None, directions: np.ndarray | None = None
-                     ) -> tuple[FingerFit, np.ndarray]:
-        """index..little, and the standard deviation (4,) of each seen tip along its line of sight.
+                     ) -> tuple[FingerFit, np.ndarray, np.ndarray]:
+        """index..little, and the mean and standard deviation (4,) of each seen tip's distance along
+        its line of sight.
 
         Over the abductions of :meth:`FingerSolver.family_grid` (the even grid, the prediction and
         abductions spread in depth along each line of sight), by the paper's rule with the
@@ -207,14 +208,15 @@ class HandTracker:
             grid = self.fingers.family_grid(origin, dirs, None if q_pred is None else q_pred[:, 0])
         cand, margin, lam = self.fingers.evaluate(origin, dirs, grid)
         loglik = self._direction_scores(R, t, cand, directions, seen) if observed else np.zeros(lam.shape)
-        sigma = np.array([weighted_spread(lam[i], seen[i] & (margin[i] >= 0), loglik[i]) for i in range(4)])
+        mean, sigma = np.array([weighted_moments(lam[i], seen[i] & (margin[i] >= 0), loglik[i])
+                                for i in range(4)]).T
         if self.family is not None:
             if q_pred is None:
                 self.family.reset()
             score = self.family.update(cand, margin, seen)
-            return self.fingers.fit_scored(R, t, rays, seen, score + loglik, q_pred), sigma
+            return self.fingers.fit_scored(R, t, rays, seen, score + loglik, q_pred), mean, sigma
         score = self.fingers.rule_score(grid, cand, margin, q_pred)
-        return self.fingers.fit_scored(R, t, rays, seen, score + loglik, q_pred, grid), sigma
+        return self.fingers.fit_scored(R, t, rays, seen, score + loglik, q_pred, grid), mean, sigma
 
     def _direction_scores(self, R: np.ndarray, t: np.ndarray, cand: np.ndarray,
                           directions: np.ndarray, seen: np.ndarray) -> np.ndarray:
@@ -243,7 +245,8 @@ class HandTracker:
             if self.directions else math.nan
         if not math.isfinite(direction):
             fit = self.thumb.fit(R, t, ray, q_pred)
-            return replace(fit, depth_sigma_m=self.thumb.depth_spread(R, t, ray, q_pred))
+            mean, sigma = self.thumb.depth_moments(R, t, ray, q_pred)
+            return replace(fit, depth_sigma_m=sigma, depth_mean_m=mean)
         return self.thumb.fit_scored(R, t, ray, lambda q: self._direction_loglik(0, q, R, t, direction),
                                      q_pred)
 
@@ -288,7 +291,7 @@ class HandTracker:
         self.lost_frames = 0
         R, t = wrist.rotation, wrist.translation_m
         seen = cues.tip_seen
-        q, along, unreachable = self._fit_seen_tips(image_bgr, cues, cue_pred, R, t, q_pred, warnings)
+        q, along, mean_m, unreachable = self._fit_seen_tips(image_bgr, cues, cue_pred, R, t, q_pred, warnings)
         occluded = self._infer_hidden(q, R, t, seen, warnings) if not np.all(seen) else []
         if (not unreachable.size and self.since_acquired >= CONFIRM_FRAMES
                 and self.search.glove_fraction(wrist) >= CONFIDENT_GLOVE):
@@ -303,7 +306,8 @@ class HandTracker:
         return TrackFrame(frame=frame, time_s=time_s, ok=True, posture=out, points_camera_m=fingers_cam,
                           markers_camera_m=markers_cam, palm_cues_px=cues.palm_uv_px,
                           tip_cues_px=cues.tip_uv_px, occluded=tuple(occluded), warnings=tuple(warnings),
-                          tip_sigma_m=self._tip_sigmas(fingers_cam[:, 3], along, seen))
+                          tip_sigma_m=self._tip_sigmas(fingers_cam[:, 3], along, seen),
+                          tip_mean_camera_m=(mean_m - t) @ R @ out.wrist.rotation.T + out.wrist.translation_m)
 
     def _fit_seen_tips(self, image_bgr, cues: CueSet, cue_pred, R, t, q_pred, warnings: list[str]):
         """Angles (5, 3) of the fingers (paper 3.3) and the thumb (3.4) from their seen tip cues (the
@@ -313,20 +317,21 @@ class HandTracker:
         seen = cues.tip_seen
         rays = self.search.tip_rays(cues)
         directions = self._attachment_directions(image_bgr, cues, cue_pred) if self.directions else None
-        fit, along = self._fit_fingers(R, t, rays[1:], seen[1:], None if q_pred is None else q_pred[1:],
-                                       directions)
+        fit, mean, along = self._fit_fingers(R, t, rays[1:], seen[1:],
+                                             None if q_pred is None else q_pred[1:], directions)
         q[1:] = np.where(seen[1:, None], fit.angles_rad, q[1:])
         unreachable = np.nonzero(seen[1:] & ~fit.reachable)[0]
         for i in unreachable:
             warnings.append(f"{FINGER_NAMES[i + 1]} tip cue out of reach; nearest posture kept")
         self.unreachable_frames = self.unreachable_frames + 1 if unreachable.size else 0
-        along = np.concatenate([[math.nan], along])
+        along, mean = np.concatenate([[math.nan], along]), np.concatenate([[math.nan], mean])
         if seen[0]:
             th = self._fit_thumb(image_bgr, cues, cue_pred, R, t, rays[0], q[0])
-            q[0], along[0] = th.q_rad, th.depth_sigma_m
+            q[0], along[0], mean[0] = th.q_rad, th.depth_sigma_m, th.depth_mean_m
             if not th.reachable:
                 warnings.append(f"thumb tip cue out of reach by {1000 * th.distance_m:.1f} mm")
-        return q, along, unreachable
+        mean_camera_m = np.where(seen[:, None] & np.isfinite(mean)[:, None], rays * mean[:, None], np.nan)
+        return q, along, mean_camera_m, unreachable
 
     def _infer_hidden(self, q: np.ndarray, R, t, seen: np.ndarray, warnings: list[str]) -> list[str]:
         """Paper 3.5: the unseen fingers, nearest first, flexed until the hand model hides their tips

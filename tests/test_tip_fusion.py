@@ -124,3 +124,22 @@ def test_a_frame_without_posture_only_ages_the_past():
     assert fusion.update(TrackFrame(frame=0, time_s=0.0, ok=False, reason="lost"), 0.0) is None
     with pytest.raises(ValueError, match="tau_s"):
         TipFusion(0.0)
+
+
+def test_the_thumb_is_fused_at_its_stated_mean_and_the_index_at_its_posture_tip():
+    """A frame stating a posterior mean for both tips: the thumb's information is centred on the mean
+    (:data:`MEAN_TIPS`), the index's on the posture's tip; without a mean both use the posture's tip."""
+    from servo.teleop.tip_fusion import MEAN_TIPS, tip_information
+
+    assert MEAN_TIPS == (0,)
+    R, t = so3.exp(np.array([0.2, -0.4, 0.1])), np.array([0.02, -0.01, 0.55])
+    tips = np.array([[0.03, -0.04, 0.08], [0.05, 0.02, 0.09]])
+    frame = _frame(0, R, t, tips, np.array([[0.02, 0.0005], [0.02, 0.0005]]))
+    mean = np.full((5, 3), np.nan)
+    mean[:2] = frame.points_camera_m[:2, 3] * 1.05          # 5 % farther along each line of sight
+    with_mean = replace(frame, tip_mean_camera_m=mean)
+    x_thumb, _ = tip_information(with_mean, 0)
+    x_index, _ = tip_information(with_mean, 1)
+    assert np.allclose(x_thumb, R.T @ (mean[0] - t))
+    assert np.allclose(x_index, tips[1])
+    assert np.allclose(tip_information(frame, 0)[0], tips[0])

@@ -73,3 +73,33 @@ def test_all_finger_fk_matches_kinematics(model):
         fingers, markers = hand_points_camera(model, R, t, q)
         f2, m2 = fk(R, t, q)
         assert np.allclose(fingers, f2, atol=1e-13) and np.allclose(markers, m2, atol=1e-13)
+
+
+def test_tip_means_lie_on_the_cue_lines_of_sight_within_the_family():
+    """Each seen tip's posterior mean (``tip_mean_camera_m``) is a point of its cue's line of sight
+    (without smoothing the posture's wrist is the one the mean was computed with), at a distance
+    within a few standard deviations of the posture's tip, and the JSON round trip keeps it."""
+    from handposture.render import default_camera, render_kind
+    from handposture.track import TrackFrame
+
+    model = load_hand_model()
+    camera = default_camera()
+    tracker = HandTracker(model, camera, smoothing=False)
+    checked = 0
+    for i, (img, _) in enumerate(render_kind("pinch", 15, seed=5, model=model, camera=camera)):
+        out = tracker.track(img, i, i / 30)
+        assert out.ok and out.tip_mean_camera_m.shape == (5, 3)
+        seen = np.all(np.isfinite(out.tip_cues_px), axis=1)
+        has_mean = np.all(np.isfinite(out.tip_mean_camera_m), axis=1)
+        assert not np.any(has_mean & ~seen)          # a mean only where a cue was seen
+        rays = camera.lines_of_sight(np.nan_to_num(out.tip_cues_px))
+        for k in np.nonzero(has_mean)[0]:
+            m = out.tip_mean_camera_m[k]
+            assert np.linalg.norm(np.cross(m / np.linalg.norm(m), rays[k])) < 1e-9
+            along = abs(np.linalg.norm(m) - np.linalg.norm(out.points_camera_m[k, 3]))
+            assert along <= 4 * out.tip_sigma_m[k, 0] + 1e-3
+            checked += 1
+        back = TrackFrame.from_json(json.loads(json.dumps(out.to_json(model))))
+        assert np.array_equal(np.isnan(back.tip_mean_camera_m), np.isnan(out.tip_mean_camera_m))
+        assert np.allclose(np.nan_to_num(back.tip_mean_camera_m), np.nan_to_num(out.tip_mean_camera_m))
+    assert checked >= 30

@@ -4,8 +4,9 @@ A tracked tip is well placed across its line of sight and poorly along it (one i
 tracker's ``tip_sigma_m`` gives both standard deviations). Held still in the hand, as a pinch is while
 the operator reaches, a tip is seen along another line of sight in each frame as the wrist turns, so
 the frames together triangulate it. Per frame ``k`` and tip, with ``x_k`` the tracked tip in the hand
-frame (``R_k^T (p_k - t_k)``), ``d_k`` its line of sight in the hand frame (``R_k^T p_k / |p_k|``) and
-``(s_a, s_c)`` its standard deviations along and across it,
+frame (``R_k^T (p_k - t_k)``, ``p_k`` the posture's tip or, for the tips of :data:`MEAN_TIPS`, the mean
+of the tracker's distribution along its line of sight), ``d_k`` its line of sight in the hand frame
+(``R_k^T p_k / |p_k|``) and ``(s_a, s_c)`` its standard deviations along and across it,
 
 .. math::
 
@@ -57,6 +58,16 @@ DEFAULT_SIGMA_M = (0.02, 0.002)
 
 _FINGERS = ("thumb", "index")
 
+#: The tips (0 thumb, 1 index) fused at their posterior mean along the line of sight (the track's
+#: ``tip_mean_camera_m``) rather than at the posture's tip. The posture's thumb is where the predicted
+#: plane of motion meets the line of sight (a continuity rule), the index the member of its family
+#: the rule and the seen attachment direction pick. On the 60 grasp demonstrations of seeds 0-59 the
+#: thumb's error along its line of sight is 8.1 mm median, 41 mm p90 at the posture's tip and 6.1 /
+#: 25 mm at the mean, its frame-to-frame correlation 0.58 against 0.39; the index's is 5.7 mm
+#: against 7.9 mm at the mean. Grasp trials, 3 points: 61 -> 64 % on seeds 0-99 and 55 -> 59 % on
+#: seeds 100-199 (the index's mean as well: 63 % on 0-99).
+MEAN_TIPS = (0,)
+
 
 def tip_information(frame: TrackFrame, finger: int) -> tuple[np.ndarray, np.ndarray] | None:
     """``(x (3,), Lambda (3, 3))``: tip ``finger`` (0 thumb, 1 index) of ``frame`` in the hand frame and
@@ -65,6 +76,9 @@ def tip_information(frame: TrackFrame, finger: int) -> tuple[np.ndarray, np.ndar
         return None
     R, t = frame.posture.wrist.rotation, frame.posture.wrist.translation_m
     p = np.asarray(frame.points_camera_m[finger, 3], float)
+    if finger in MEAN_TIPS and frame.tip_mean_camera_m is not None \
+            and np.all(np.isfinite(frame.tip_mean_camera_m[finger])):
+        p = np.asarray(frame.tip_mean_camera_m[finger], float)
     depth = float(np.linalg.norm(p))
     if not (np.all(np.isfinite(p)) and depth > 0):
         return None
