@@ -14,11 +14,13 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from handposture.camera import PinholeCamera
 from robots.arm import Arm
 from robots.scene import Box, Scene
 
 from ..control.limits import TableLimit
 from ..control.simulation import SimulationLog
+from .pose_branches import on_other_branch, pose_branches
 from .trial_config import TrialConfig
 
 
@@ -137,21 +139,31 @@ WRONG_POSE_IMAGE_PX = 3.0
 WRONG_POSE_DEG = 10.0
 
 
-def wrong_pose_events(log: SimulationLog) -> tuple[int, int]:
+def wrong_pose_events(log: SimulationLog, camera: PinholeCamera | None = None,
+                      points_tcp_m: np.ndarray | None = None) -> tuple[int, int]:
     """``(events, steps)`` on another pose than the desired one with nearly the same image.
 
-    A step counts when the features' RMS error is at most :data:`WRONG_POSE_IMAGE_PX` while the TCP is
-    turned more than :data:`WRONG_POSE_DEG` from the desired orientation: the three points'
-    perspective ambiguity (up to four poses, turned apart, project them alike) or the two points' free
-    rotation about their line. A position offset alone is not counted: along the robot camera's line
-    of sight a small point set's image barely changes (a depth the table limit holds the gripper
-    above shows as 15-25 mm at under 1 px). An event is a run of such steps. Without desired poses in
-    the log, ``(0, 0)``.
+    A step is a candidate when the features' RMS error is at most :data:`WRONG_POSE_IMAGE_PX` while
+    the TCP is turned more than :data:`WRONG_POSE_DEG` from the desired orientation: the three points'
+    perspective ambiguity (up to four poses, turned apart, project them alike), the planar four
+    points' two poses, or the two points' free rotation about their line. A position offset alone is
+    not counted: along the robot camera's line of sight a small point set's image barely changes (a
+    depth the table limit holds the gripper above shows as 15-25 mm at under 1 px). Given the robot
+    ``camera`` and the set's ``points_tcp_m`` (three or more), a candidate counts only when the gripper
+    is on another branch of the desired image's poses than the desired pose
+    (:func:`servo.experiments.pose_branches.on_other_branch`): a gripper still turning towards the
+    desired pose, both errors falling, is not on a wrong pose. An event is a run of such steps.
+    Without desired poses in the log, ``(0, 0)``.
     """
     if log.desired_transform_tcp_to_world is None:
         return 0, 0
     e = np.asarray(log.feature_error_px, float)
     rms = np.sqrt(np.mean(np.sum(e.reshape(len(e), -1, 2) ** 2, axis=-1), axis=1))
     wrong = (rms <= WRONG_POSE_IMAGE_PX) & (np.asarray(log.orientation_error_deg) > WRONG_POSE_DEG)
+    if camera is not None and points_tcp_m is not None and len(points_tcp_m) >= 3:
+        for k in np.nonzero(wrong)[0]:
+            branches = pose_branches(camera, points_tcp_m, log.s_star_px[k])
+            wrong[k] = branches is None or on_other_branch(branches, log.transform_tcp_to_world[k],
+                                                           log.desired_transform_tcp_to_world[k])
     starts = wrong & ~np.concatenate([[False], wrong[:-1]])
     return int(np.count_nonzero(starts)), int(np.count_nonzero(wrong))

@@ -242,7 +242,7 @@ def run_trial_record(seed: int, config: TrialConfig) -> list[TrialRecord]:
             continue
         judgement = judge_grasp(log, obj, scene.table, G, demo.closing_time_s, config)
         steps, depth_mm = table_penetration(log, table_guard(arm, scene, config))
-        wrong_events, wrong_steps = wrong_pose_events(log)
+        wrong_events, wrong_steps = wrong_pose_events(log, scene.camera, arm.point_set(fs).points_tcp_m)
         result = TrialResult(success=judgement.success, failed=False, reason=judgement.reason,
                              **judgement.measures(), table_penetration_steps=steps,
                              wrong_pose_events=wrong_events, wrong_pose_steps=wrong_steps,
