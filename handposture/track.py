@@ -157,6 +157,8 @@ class TrackFrame:
             sigma = None if sigma is None else np.array(
                 [_finite(sigma[n], f"tip_sigma_m.{n}", bad) for n in FINGER_NAMES], float)
             mean = obj.get("tip_mean_m")
+            if mean is not None and not isinstance(mean, dict):
+                raise bad(f"'tip_mean_m' must be an object {{finger: [x, y, z]}}, got {type(mean).__name__}")
             mean = None if mean is None else np.array(
                 [_finite(mean[n], f"tip_mean_m.{n}", bad) if n in mean else [math.nan] * 3
                  for n in FINGER_NAMES], float)

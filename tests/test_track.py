@@ -129,3 +129,32 @@ def test_tip_sigma_round_trips_and_is_checked(model, tmp_path):
     path.write_text(json.dumps(obj) + "\n")
     with pytest.raises(TrackFileError, match="tip_sigma_m.index"):
         load_track(path)
+
+
+def test_tip_mean_round_trips_and_is_checked(model, tmp_path):
+    """The optional posterior means: computed fingers written, the others read back as NaN rows; a
+    non-finite value or a value that is not an object is refused with the field named."""
+    import json
+
+    import numpy as np
+
+    from handposture.posture import HandPosture, WristPose
+    from handposture.track import TrackFileError, TrackFrame, load_track
+
+    mean = np.full((5, 3), np.nan)
+    mean[0] = [0.01, -0.02, 0.55]
+    mean[3] = [0.03, 0.01, 0.6]
+    frame = TrackFrame(frame=0, time_s=0.0, ok=True,
+                       posture=HandPosture(WristPose(np.eye(3), [0.0, 0.0, 0.5]), model.rest_rad),
+                       tip_mean_camera_m=mean)
+    obj = frame.to_json(model)
+    assert sorted(obj["tip_mean_m"]) == ["ring", "thumb"]
+    path = tmp_path / "t.jsonl"
+    path.write_text(json.dumps(obj) + "\n")
+    back = load_track(path)[0].tip_mean_camera_m
+    assert np.array_equal(np.isnan(back), np.isnan(mean)) and np.allclose(back[[0, 3]], mean[[0, 3]])
+    for bad, field in (({"thumb": [0.0, float("nan"), 0.5]}, "tip_mean_m.thumb"), ([1, 2, 3], "tip_mean_m")):
+        obj["tip_mean_m"] = bad
+        path.write_text(json.dumps(obj) + "\n")
+        with pytest.raises(TrackFileError, match=field):
+            load_track(path)
