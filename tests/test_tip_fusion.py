@@ -143,3 +143,32 @@ def test_the_thumb_is_fused_at_its_stated_mean_and_the_index_at_its_posture_tip(
     assert np.allclose(x_thumb, R.T @ (mean[0] - t))
     assert np.allclose(x_index, tips[1])
     assert np.allclose(tip_information(frame, 0)[0], tips[0])
+
+
+def test_the_gap_length_is_the_fused_distance_plus_the_frames_change_from_its_slow_average():
+    """The complementary filter: ``slow_gap_m`` is the frames' own distances averaged with the
+    fusion's forgetting weights (an occluded tip's frame weighing OCCLUDED_WEIGHT); a held pinch gets
+    the fused distance, a pinch closing from it passes at once."""
+    from servo.teleop.grasp import OCCLUDED_WEIGHT, HandGrasp
+    from servo.teleop.tip_fusion import fused_gap, fused_grasp, fused_tips_and_gaps
+
+    rng = np.random.default_rng(3)
+    tau, frames = 0.5, []
+    lengths = rng.uniform(0.05, 0.09, 12)
+    for k, length in enumerate(lengths):
+        R, t = so3.exp(rng.normal(0, 0.3, 3)), np.array([0.0, 0.0, 0.6])
+        tips = np.array([[0.0, 0.0, 0.08], [length, 0.0, 0.08]])
+        frames.append(_frame(k, R, t, tips, np.array([[0.02, 0.0005], [0.02, 0.0005]]),
+                             occluded=("thumb",) if k % 4 == 1 else ()))
+    times = np.array([f.time_s for f in frames])
+    tips, slow = fused_tips_and_gaps(frames, times, tau)
+    w = np.where(np.arange(12) % 4 == 1, OCCLUDED_WEIGHT, 1.0) * np.exp(-(times[-1] - times) / tau)
+    assert slow[-1] == pytest.approx(float(w @ lengths / w.sum()), rel=1e-12)
+    fused = np.array([0.0, 0.08, 0.0])
+    assert np.allclose(fused_gap(np.array([0.07, 0.0, 0.0]), fused, 0.07), [0.0, 0.08, 0.0])   # held
+    assert np.allclose(fused_gap(np.array([0.05, 0.0, 0.0]), fused, 0.07), [0.0, 0.06, 0.0])   # closing
+    assert np.allclose(fused_gap(np.array([0.0, 0.0, 0.01]), fused, 0.12), 0.0)                # never < 0
+    assert np.allclose(fused_gap(np.array([0.05, 0.0, 0.0]), fused), [0.0, 0.05, 0.0])          # frame's own
+    g = HandGrasp(np.eye(3), np.zeros(3), np.zeros(3), np.array([0.05, 0.0, 0.0]), 1.0)
+    assert np.allclose(fused_grasp(g, np.array([[0.0, 0.0, 0.0], [0.0, 0.08, 0.0]]), 0.07).gap_hand_m,
+                       [0.0, 0.06, 0.0])

@@ -4,7 +4,9 @@ since, when the closing axis came to be taken from the fused tips (:mod:`servo.t
 the 3-point axis errors went from 1.8 and 3.0 to 0.4 and 0.8 degrees, the outcomes stayed), and
 again when the grasp point did (the midpoint of the fused tips: the 3-point lateral errors went from
 0.5 and 4.5 to 3.0 and 1.1 mm, the outcomes stayed; perfect tracking still succeeds in 100 of 100
-trials); they must not move otherwise.
+trials), and when the aperture came from the fused tips' distance (the complementary filter of
+:mod:`servo.teleop.tip_fusion`: bracket margins moved by 0.07-0.28 mm and axis errors by up to
+0.08 deg, the outcomes stayed); they must not move otherwise.
 
 A change in the controller, the desired trajectory, the demonstration or the grasp judgement that
 alters the maths shows here first; a change that only moves code leaves every number bit-identical
@@ -22,16 +24,16 @@ from servo.experiments.trials import run_trials
 #: (seed, feature set) -> success, reason, lateral error (mm), axis error (deg), bracket margin (mm),
 #: feature error RMS (px), position error RMS (mm).
 PINNED = {
-    (0, "2"): (False, "TCP 47.7 mm aside of the grasp point; TCP 31.8 mm off along the approach",
-               47.69563318499087, 5.97021935187129, 3.344654626715838, 0.9844146822510607,
-               47.65112736405483),
-    (0, "3"): (True, None, 3.0257542357177702, 0.430523824561858, 12.215305265335541,
-               0.9064194745125137, 3.0545902982638333),
-    (1, "2"): (False, "TCP 61.9 mm aside of the grasp point; TCP 21.1 mm off along the approach",
-               61.879076357577, 0.3548663831687957, 11.325426115200193, 0.9944537120720882,
-               47.342439886986234),
-    (1, "3"): (True, None, 1.0679911184074409, 0.8004263779046282, 11.479499518684436,
-               0.9834566547296685, 3.4257157718509705),
+    (0, '2'): (False, "TCP 47.7 mm aside of the grasp point; TCP 31.8 mm off along the approach",
+               47.695607192812794, 5.970419231904462, 3.415023356959937, 0.9844143868314714,
+               47.65111449611149),
+    (0, '3'): (True, None, 3.025856224423751, 0.4315651570578036, 12.284922799732476,
+               0.9064195967268976, 3.054593516995092),
+    (1, '2'): (False, "TCP 61.8 mm aside of the grasp point; TCP 21.0 mm off along the approach",
+               61.80557075246418, 0.35221253370610406, 11.246772697808701, 0.9944319880565791,
+               47.33946953905034),
+    (1, '3'): (True, None, 1.0884682764110143, 0.7178732551938641, 11.197668663716833,
+               0.9834668120126222, 3.42575181724909),
 }
 
 

@@ -21,7 +21,8 @@ at time ``t_k``:
    direction that of the thumb and index tips fused in the hand frame over the frames seen so far,
    weighted by their uncertainty along and across their lines of sight
    (:class:`servo.teleop.tip_fusion.TipFusion`, time constant ``axis_smoothing_s``), the gap's
-   length that of the short average. A pinch is held while the wrist
+   length the fused tips' distance plus the frame's change from its slow average (the complementary
+   filter of :mod:`servo.teleop.tip_fusion`), then the short average. A pinch is held while the wrist
    moves, and the frames' lines of sight triangulate the tips (without it, the live closing axis swung
    by tens of degrees a second and its image rate drove the arm off the three points' pose).
 3. **Grasp pose in the robot world** by the setup's mapping
@@ -181,7 +182,7 @@ class CausalDesiredGrasp:
         exponentially weighted means of the module docstring in the hand frame, the gap's direction
         kept."""
         turned = tips is not None and float(np.linalg.norm(tips[1] - tips[0])) > 1e-9
-        g = fused_grasp(g, tips)
+        g = fused_grasp(g, tips, None if self._fusion is None else self._fusion.slow_gap_m)
         raw_gap = self._hold_axis(g.gap_hand_m, t_s)
         tau = self.setup.hand_smoothing_s
         if tau <= 0:

@@ -12,7 +12,9 @@ camera frame, with thumb tip ``m_T`` and index tip ``m_I``:
 * approach axis (TCP z): the palm normal ``Y_hand`` (the wrist rotation's second column, pointing out
   of the palm) made orthogonal to ``y``; ``x = y × z``;
 * aperture: the gap between the two tip spheres, ``|m_I - m_T| - 2 r_tip`` plus a margin, scaled by
-  the mapping and clamped to the gripper's range.
+  the mapping and clamped to the gripper's range, with ``|m_I - m_T|`` the fused tips' distance plus
+  the frame's own change from its slow average (the complementary filter of
+  :mod:`servo.teleop.tip_fusion`).
 
 Positions go to the robot world by the setup's similarity (glove camera pose, then the master-slave
 mapping, :mod:`servo.teleop.mapping`), orientations by its rotation. Frames that are not ok, isolated
@@ -45,7 +47,7 @@ from handposture.values import frozen_array
 from ..errors import DesiredTrajectoryError
 from .grasp import GraspSample, grasp_sample_from_hand, hand_grasp, hold_closing_axis, smooth_hand_grasps
 from .mapping import ServoSetup
-from .tip_fusion import fused_tips, with_fused_tips
+from .tip_fusion import fused_tips_and_gaps, with_fused_tips
 
 #: Labels of where each desired sample came from.
 SOURCES = ("tracked", "bridged", "held")
@@ -238,7 +240,7 @@ def desired_from_track(frames: Sequence[TrackFrame], model: HandModel, setup: Se
     mapping = setup.transform_handcam_to_robot(hand_camera)
     grasps = [hand_grasp(f) for f in frames]
     if setup.axis_smoothing_s > 0:
-        grasps = with_fused_tips(grasps, fused_tips(frames, times, setup.axis_smoothing_s))
+        grasps = with_fused_tips(grasps, *fused_tips_and_gaps(frames, times, setup.axis_smoothing_s))
     grasps = hold_closing_axis(grasps, setup.axis_min_gap_m, times)
     grasps = smooth_hand_grasps(times, grasps, setup.hand_smoothing_s)
     samples = [None if g is None else grasp_sample_from_hand(g, model, setup, mapping, aperture_range_m)
