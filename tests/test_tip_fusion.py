@@ -148,9 +148,16 @@ def test_the_thumb_is_fused_at_its_stated_mean_and_the_index_at_its_posture_tip(
 def test_the_gap_length_is_the_fused_distance_plus_the_frames_change_from_its_slow_average():
     """The complementary filter: ``slow_gap_m`` is the frames' own distances averaged with the
     fusion's forgetting weights (an occluded tip's frame weighing OCCLUDED_WEIGHT); a held pinch gets
-    the fused distance, a pinch closing from it passes at once."""
+    the fused distance, the correction is bounded and fades as the pinch moves, the length is never
+    negative."""
     from servo.teleop.grasp import OCCLUDED_WEIGHT, HandGrasp
-    from servo.teleop.tip_fusion import fused_gap, fused_grasp, fused_tips_and_gaps
+    from servo.teleop.tip_fusion import (
+        MAX_GAP_CORRECTION_M,
+        MOVING_GAP_M,
+        fused_gap,
+        fused_grasp,
+        fused_tips_and_gaps,
+    )
 
     rng = np.random.default_rng(3)
     tau, frames = 0.5, []
@@ -164,11 +171,20 @@ def test_the_gap_length_is_the_fused_distance_plus_the_frames_change_from_its_sl
     tips, slow = fused_tips_and_gaps(frames, times, tau)
     w = np.where(np.arange(12) % 4 == 1, OCCLUDED_WEIGHT, 1.0) * np.exp(-(times[-1] - times) / tau)
     assert slow[-1] == pytest.approx(float(w @ lengths / w.sum()), rel=1e-12)
-    fused = np.array([0.0, 0.08, 0.0])
-    assert np.allclose(fused_gap(np.array([0.07, 0.0, 0.0]), fused, 0.07), [0.0, 0.08, 0.0])   # held
-    assert np.allclose(fused_gap(np.array([0.05, 0.0, 0.0]), fused, 0.07), [0.0, 0.06, 0.0])   # closing
-    assert np.allclose(fused_gap(np.array([0.0, 0.0, 0.01]), fused, 0.12), 0.0)                # never < 0
-    assert np.allclose(fused_gap(np.array([0.05, 0.0, 0.0]), fused), [0.0, 0.05, 0.0])          # frame's own
-    g = HandGrasp(np.eye(3), np.zeros(3), np.zeros(3), np.array([0.05, 0.0, 0.0]), 1.0)
-    assert np.allclose(fused_grasp(g, np.array([[0.0, 0.0, 0.0], [0.0, 0.08, 0.0]]), 0.07).gap_hand_m,
-                       [0.0, 0.06, 0.0])
+    y = np.array([0.0, 1.0, 0.0])
+
+    def length(frame_m, fused_m, slow_m):
+        return float(np.linalg.norm(fused_gap(np.array([frame_m, 0.0, 0.0]), fused_m * y, slow_m)))
+
+    assert length(0.07, 0.08, 0.07) == pytest.approx(0.08)                     # held: the fused one
+    far = 0.08 + MAX_GAP_CORRECTION_M + 0.05                                   # bounded correction
+    assert length(0.07, far, 0.07) == pytest.approx(0.07 + MAX_GAP_CORRECTION_M)
+    moving = 0.25 * MOVING_GAP_M                                                 # a slowly closing pinch
+    assert length(0.07 - moving, 0.08, 0.07) == pytest.approx(0.07 - moving + 0.75 * 0.01)
+    assert length(0.07 - MOVING_GAP_M, 0.08, 0.07) == pytest.approx(0.07 - MOVING_GAP_M)  # moving: own
+    assert length(0.005, 0.001, 0.005 + moving) == 0.0                          # never negative
+    assert length(0.05, 0.08, None) == pytest.approx(0.05)                      # no slow average
+    assert np.allclose(fused_gap(np.array([0.05, 0.0, 0.0]), 0.08 * y, 0.05), 0.05 * y + 0.02 * y)
+    g = HandGrasp(np.eye(3), np.zeros(3), np.zeros(3), np.array([0.07, 0.0, 0.0]), 1.0)
+    out = fused_grasp(g, np.array([[0.0, 0.0, 0.0], [0.0, 0.08, 0.0]]), 0.07).gap_hand_m
+    assert np.allclose(out, 0.08 * y)

@@ -5,8 +5,8 @@ the 3-point axis errors went from 1.8 and 3.0 to 0.4 and 0.8 degrees, the outcom
 again when the grasp point did (the midpoint of the fused tips: the 3-point lateral errors went from
 0.5 and 4.5 to 3.0 and 1.1 mm, the outcomes stayed; perfect tracking still succeeds in 100 of 100
 trials), and when the aperture came from the fused tips' distance (the complementary filter of
-:mod:`servo.teleop.tip_fusion`: bracket margins moved by 0.07-0.28 mm and axis errors by up to
-0.08 deg, the outcomes stayed); they must not move otherwise.
+:mod:`servo.teleop.tip_fusion`: bracket margins moved by 0.01-0.02 mm, the outcomes stayed); they
+must not move otherwise.
 
 A change in the controller, the desired trajectory, the demonstration or the grasp judgement that
 alters the maths shows here first; a change that only moves code leaves every number bit-identical
@@ -25,15 +25,17 @@ from servo.experiments.trials import run_trials
 #: feature error RMS (px), position error RMS (mm).
 PINNED = {
     (0, '2'): (False, "TCP 47.7 mm aside of the grasp point; TCP 31.8 mm off along the approach",
-               47.695607192812794, 5.970419231904462, 3.415023356959937, 0.9844143868314714,
-               47.65111449611149),
-    (0, '3'): (True, None, 3.025856224423751, 0.4315651570578036, 12.284922799732476,
-               0.9064195967268976, 3.054593516995092),
-    (1, '2'): (False, "TCP 61.8 mm aside of the grasp point; TCP 21.0 mm off along the approach",
-               61.80557075246418, 0.35221253370610406, 11.246772697808701, 0.9944319880565791,
-               47.33946953905034),
-    (1, '3'): (True, None, 1.0884682764110143, 0.7178732551938641, 11.197668663716833,
-               0.9834668120126222, 3.42575181724909),
+               47.69568155847664, 5.970237259328593, 3.3644433142815435,
+               0.9844146323247847, 47.65112633151263),
+    (0, '3'): (True, None,
+               3.0257679344664057, 0.43066213193557723, 12.234959603923414,
+               0.9064194984465205, 3.054590916521784),
+    (1, '2'): (False, "TCP 61.9 mm aside of the grasp point; TCP 21.1 mm off along the approach",
+               61.8790238692099, 0.35486504357727156, 11.31571479964516,
+               0.9944536926640807, 47.34243417561906),
+    (1, '3'): (True, None,
+               1.0679980723625748, 0.8003787887048547, 11.469738771789386,
+               0.9834566635110169, 3.4257157756878582),
 }
 
 

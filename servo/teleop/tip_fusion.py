@@ -35,7 +35,11 @@ frames,
 with ``g_k`` the frame's own thumb-to-index vector and ``bar L_k`` its average under the fusion's
 forgetting weights (:attr:`TipFusion.slow_gap_m`): a held pinch keeps the fused distance, twice as
 accurate as a frame's (3.0 against 6.2 mm median at the closing frame of 97 grasp demonstrations),
-while a change of the pinch passes at once.
+while a change of the pinch passes at once. The fusion is that of a still point: tips that move in the
+hand (a pinch closing) while the wrist turns are "triangulated" anywhere along their lines of sight
+(a closed pinch's fused tips 140 mm apart, its frames' 14 mm). So the correction
+``|x_I - x_T| - bar L_k`` is bounded by :data:`MAX_GAP_CORRECTION_M` and faded out as the frame's gap
+leaves its slow average (by :data:`MOVING_GAP_M`: the pinch is moving), :func:`fused_gap`.
 """
 
 from __future__ import annotations
@@ -69,6 +73,13 @@ ALONG_DECORRELATION = 1.5
 DEFAULT_SIGMA_M = (0.02, 0.002)
 
 _FINGERS = ("thumb", "index")
+
+#: Largest correction of a frame's gap length by the fused tips, metres: at the closing frame of 97
+#: grasp demonstrations ``|x_I - x_T| - bar L`` is within -11.7 and 15.3 mm (5 and 95 %).
+MAX_GAP_CORRECTION_M = 0.02
+
+#: A frame's gap this far from its slow average (metres) is a moving pinch: no correction.
+MOVING_GAP_M = 0.02
 
 #: The tips (0 thumb, 1 index) fused at their posterior mean along the line of sight (the track's
 #: ``tip_mean_camera_m``) rather than at the posture's tip. The posture's thumb is where the predicted
@@ -192,15 +203,18 @@ def fused_gap(gap_hand_m: np.ndarray, fused: np.ndarray | None,
               slow_gap_m: float | None = None) -> np.ndarray:
     """The gap ``gap_hand_m`` (3,) turned to the direction of ``fused`` (the fused thumb-to-index
     vector); its length the complementary filter of the module docstring,
-    ``max(|fused| + |gap| - slow_gap_m, 0)``, or with no ``slow_gap_m`` the frame's own; ``gap_hand_m``
-    itself without a fused direction."""
+    ``max(|gap| + s c, 0)`` with the correction ``c = clip(|fused| - slow_gap_m, +-MAX_GAP_CORRECTION_M)``
+    faded out as the pinch moves, ``s = max(1 - ||gap| - slow_gap_m| / MOVING_GAP_M, 0)``, or with no
+    ``slow_gap_m`` the frame's own length; ``gap_hand_m`` itself without a fused direction."""
     n = 0.0 if fused is None else float(np.linalg.norm(fused))
     gap = np.asarray(gap_hand_m, float)
     if n < 1e-9:
         return gap
     length = float(np.linalg.norm(gap))
     if slow_gap_m is not None:
-        length = max(n + length - float(slow_gap_m), 0.0)
+        moving = abs(length - float(slow_gap_m)) / MOVING_GAP_M
+        correction = float(np.clip(n - float(slow_gap_m), -MAX_GAP_CORRECTION_M, MAX_GAP_CORRECTION_M))
+        length = max(length + correction * max(1.0 - moving, 0.0), 0.0)
     return fused / n * length
 
 
