@@ -47,12 +47,11 @@ def white_pieces(hsv: np.ndarray, labels: np.ndarray, stats: np.ndarray, centroi
     dark ring a dot sits in surrounds the touching pair, not each dot).
     """
     out = []
-    for j in range(1, stats.shape[0]):
-        x, y, w, h, area = (int(v) for v in stats[j, :5])
+    expected = np.pi * radius * radius if np.isfinite(radius) and radius > 0 else None
+    # Specks under 3 pixels are dropped before the loop (a whole-frame search finds hundreds).
+    for j in (np.flatnonzero(stats[1:, cv2.CC_STAT_AREA] >= 3) + 1).tolist():
+        x, y, w, h, area = stats[j, :5].tolist()
         box = (x, y, w, h)
-        if area < 3:
-            continue
-        expected = np.pi * radius * radius if np.isfinite(radius) and radius > 0 else None
         if area < 16 or (expected is not None and area < 1.5 * expected):
             out.append((centroids[j], float(area), w, h, box))
             continue
@@ -100,8 +99,9 @@ def _distinct_cores(vals: np.ndarray, seed_v: float, peak: float, area: int) -> 
             continue
         c = cc[1 + big]
         d = np.linalg.norm(c[:, None] - c[None], axis=-1)
+        d[np.diag_indices(big.size)] = np.inf           # the smallest distance between two cores
         sep = 2.0 * np.sqrt(area / (np.pi * big.size))
-        if np.min(d[np.triu_indices(big.size, 1)]) >= 0.6 * sep:
+        if np.min(d) >= 0.6 * sep:
             return c
     return None
 
@@ -139,14 +139,16 @@ def shape_cores(comp: np.ndarray) -> np.ndarray | None:
     peaks = (dist >= cv2.dilate(dist, np.ones((3, 3), np.uint8))) & (dist >= SHAPE_PEAK_SHARE * top)
     ys, xs = np.nonzero(peaks)
     order = np.argsort(-dist[ys, xs])
-    kept: list[tuple[float, float, float]] = []
-    for k in order:
-        px, py, v = float(xs[k]), float(ys[k]), float(dist[ys[k], xs[k]])
-        if all((px - qx) ** 2 + (py - qy) ** 2 >= top * top for qx, qy, _ in kept):
-            kept.append((px, py, v))
-    if len(kept) < 2:
+    # The two highest maxima at least ``top`` apart (greedy, in order of height: the first, then the
+    # first of the rest that far from it; only these two are used).
+    if order.size < 2:
         return None
-    (ax, ay, av), (bx, by, bv) = kept[0], kept[1]
+    far = (xs[order] - xs[order[0]]) ** 2 + (ys[order] - ys[order[0]]) ** 2 >= top * top
+    if not far.any():
+        return None
+    first, second = order[0], order[int(np.argmax(far))]
+    ax, ay, av = float(xs[first]), float(ys[first]), float(dist[ys[first], xs[first]])
+    bx, by, bv = float(xs[second]), float(ys[second]), float(dist[ys[second], xs[second]])
     t = np.linspace(0.0, 1.0, 2 + int(math.hypot(bx - ax, by - ay)))
     along = dist[np.round(ay + t * (by - ay)).astype(int), np.round(ax + t * (bx - ax)).astype(int)]
     if float(along.min()) < 1.0 or float(along.min()) >= SHAPE_NECK_SHARE * min(av, bv):
@@ -183,11 +185,12 @@ def bright_cores(vals: np.ndarray, x: int, y: int, seed_v: float, peak: float,
     for frac in (0.45, 0.6, 0.7, 0.8, 0.87):
         m = (vals > seed_v + frac * (peak - seed_v)).astype(np.uint8)
         nc, _, cs, cc = components(m, 4)
+        a, side = cs[1:, cv2.CC_STAT_AREA], np.maximum(cs[1:, cv2.CC_STAT_WIDTH], cs[1:, cv2.CC_STAT_HEIGHT])
+        keep = np.flatnonzero((a >= 4) & (a <= largest) & (a >= 0.5 * np.pi * (side / 2.0) ** 2)) + 1
         found = []
-        for k in range(1, nc):
-            cx, cy, cw, ch, ca = (int(v) for v in cs[k, :5])
-            if ca >= 4 and ca <= largest and ca >= 0.5 * np.pi * (max(cw, ch) / 2.0) ** 2:
-                found.append((cc[k] + [x, y], float(ca), cw, ch, (x + cx, y + cy, cw, ch)))
+        for k in keep.tolist():
+            cx, cy, cw, ch, ca = cs[k, :5].tolist()
+            found.append((cc[k] + [x, y], float(ca), cw, ch, (x + cx, y + cy, cw, ch)))
         if found:
             return found
     return []
