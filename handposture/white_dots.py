@@ -131,7 +131,7 @@ def shape_cores(comp: np.ndarray) -> np.ndarray | None:
     waist) stays whole, and so does a component that the two lobes' disks do not cover
     (:data:`SHAPE_COVERAGE`).
     """
-    m = np.pad(comp.astype(np.uint8), 1)
+    m = cv2.copyMakeBorder(comp.astype(np.uint8), 1, 1, 1, 1, cv2.BORDER_CONSTANT, value=0)
     dist = cv2.distanceTransform(m, cv2.DIST_L2, 5)
     top = float(dist.max())
     if top < 2.0:
