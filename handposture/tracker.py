@@ -96,9 +96,11 @@ class HandTracker:
         self.directions = bool(finger_directions)
         self.family = (FamilyFilter(self.fingers.q0_grid, self.fingers.rest_q0[:, 0])
                        if finger_filter else None)
+        self._pending_colors: tuple | None = None  # a confident frame's colour update, deferred
         self.reset()
 
     def reset(self) -> None:
+        self.settle()
         self.cues.reset()
         self.smoother.reset()
         if self.family is not None:
@@ -270,8 +272,20 @@ class HandTracker:
             kw = {"palm_cues_px": cues.palm_uv_px, "tip_cues_px": cues.tip_uv_px}
         return TrackFrame(frame=frame, time_s=time_s, ok=False, reason=reason, **kw)
 
-    def track(self, image_bgr: np.ndarray, frame: int, time_s: float) -> TrackFrame:
-        """Track one frame (BGR uint8, the camera's size) and return its :class:`TrackFrame`."""
+    def settle(self) -> None:
+        """Do the work a ``track(..., defer=True)`` left: the colour model's re-estimation on that
+        confident frame (needed from the next frame on; :meth:`track` and :meth:`reset` call it first,
+        so the states the frames see are the same either way)."""
+        if self._pending_colors is not None:
+            args, self._pending_colors = self._pending_colors, None
+            self.cues.detector.colors = self.colors.update(*args)
+
+    def track(self, image_bgr: np.ndarray, frame: int, time_s: float, defer: bool = False) -> TrackFrame:
+        """Track one frame (BGR uint8, the camera's size) and return its :class:`TrackFrame`.
+
+        With ``defer`` the colour model's update on a confident frame waits for :meth:`settle` (a
+        real-time caller uses the record first; ``image_bgr`` must then stay unchanged until then)."""
+        self.settle()
         if image_bgr.shape[:2] != (self.camera.height_px, self.camera.width_px):
             raise TrackingError(f"frame {frame} is {image_bgr.shape[1]}x{image_bgr.shape[0]} but the "
                                 f"calibration is {self.camera.width_px}x{self.camera.height_px}")
@@ -297,7 +311,9 @@ class HandTracker:
                 and self.search.glove_fraction(wrist) >= CONFIDENT_GLOVE):
             # A confident frame (every seen tip in reach, the palm hypothesis confirmed, the palm on
             # the glove): the scene's exposure and the cue colours are re-estimated on it.
-            self.cues.detector.colors = self.colors.update(image_bgr, cues.uv_px, cues.radius_px, cues.seen)
+            self._pending_colors = (image_bgr, cues.uv_px, cues.radius_px, cues.seen)
+            if not defer:
+                self.settle()
         raw = HandPosture(WristPose(R, t), q)
         smoothed = self.smoother.update(raw, time_s)
         out = smoothed if self.smoothing else raw

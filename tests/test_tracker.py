@@ -103,3 +103,25 @@ def test_tip_means_lie_on_the_cue_lines_of_sight_within_the_family():
         assert np.array_equal(np.isnan(back.tip_mean_camera_m), np.isnan(out.tip_mean_camera_m))
         assert np.allclose(np.nan_to_num(back.tip_mean_camera_m), np.nan_to_num(out.tip_mean_camera_m))
     assert checked >= 30
+
+
+def test_deferred_colour_updates_give_the_same_track():
+    """``track(..., defer=True)`` leaves a confident frame's colour update to :meth:`settle` (or the
+    next ``track``): the records are the same as without deferring, whether ``settle`` is called
+    between frames or not, and the update is pending until then."""
+    from handposture.render import default_camera, render_kind
+
+    model = load_hand_model()
+    camera = default_camera()
+    pairs = list(render_kind("pinch", 30, seed=5, model=model, camera=camera))
+    plain, settled, lazy = (HandTracker(model, camera) for _ in range(3))
+    pending = 0
+    for i, (img, _) in enumerate(pairs):
+        a = plain.track(img, i, i / 30)
+        b = settled.track(img, i, i / 30, defer=True)
+        pending += settled._pending_colors is not None
+        settled.settle()
+        assert settled._pending_colors is None
+        c = lazy.track(img, i, i / 30, defer=True)
+        assert json.dumps(a.to_json(model)) == json.dumps(b.to_json(model)) == json.dumps(c.to_json(model))
+    assert pending >= 3                                   # confident frames were deferred

@@ -155,7 +155,7 @@ class _Run:
             self.holding = self.mailbox.hold = False
             self.say(f"{self.capture.reader.name} delivers frames again: the arm follows")
         t0 = time.perf_counter()
-        record = self.tracker.track(live.image, live.index, live.media_time_s)
+        record = self.tracker.track(live.image, live.index, live.media_time_s, defer=True)
         if self.config.tracker_delay_s:
             time.sleep(max(0.0, self.config.tracker_delay_s - (time.perf_counter() - t0)))
         self.tracker_s.append(time.perf_counter() - t0)
@@ -167,6 +167,7 @@ class _Run:
                 self.control.start()
                 self.say("the arm follows the hand")
             self.mailbox.put(state, live.capture_time_s)
+        self.tracker.settle()  # the tracker's deferred work, once the control thread has the frame
         if self.on_frame is not None:
             self.on_frame(record, state)
 
@@ -199,7 +200,9 @@ def run_live(capture: LatestFrame, tracker, estimator: CausalDesiredGrasp, contr
     capture:
         The capture thread (not started; started here, stopped on return).
     tracker:
-        A :class:`handposture.tracker.HandTracker` (``track(image, frame, time_s)``).
+        A :class:`handposture.tracker.HandTracker`: ``track(image, frame, time_s, defer=True)``, whose
+        colour-model update is done by ``settle()`` once the desired state is with the control thread
+        (off the frame's latency).
     estimator, controller, robot, arm:
         Desired grasp, controller (its ``features`` are the arm's point set in the robot camera), the
         arm's interface and its model (:class:`robots.arm.Arm`, for the inverse kinematics).
