@@ -137,7 +137,7 @@ def subpixel_edges(points: np.ndarray, normals: np.ndarray, saturation: np.ndarr
     return out
 
 
-def _blob_outline(mask: np.ndarray, centroid: np.ndarray) -> tuple[np.ndarray, np.ndarray] | None:
+def blob_outline(mask: np.ndarray, centroid: np.ndarray) -> tuple[np.ndarray, np.ndarray] | None:
     """The connected component of ``mask`` under the centroid (uint8 0/1) and its longest outer
     contour (N, 2) in patch pixels; None when the centroid is off the patch or off the mask.
 
@@ -205,7 +205,7 @@ def unoccluded_circle(mask: np.ndarray, value: np.ndarray, dark_value: float,
     -------
     ``(centre (2,), radius)`` in patch coordinates, or None when the arc is too short.
     """
-    outline = _blob_outline(mask, centroid)
+    outline = blob_outline(mask, centroid)
     if outline is None:
         return None
     comp, pts = outline
