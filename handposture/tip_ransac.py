@@ -14,8 +14,9 @@ through them,
 
 (``n`` the unit normal of ``q - p``); the centre kept is the one on the blob's side that the most
 outline points lie on, within :data:`INLIER_PX` of the circle (a deterministic RANSAC over every
-pair). It is refined by Gauss-Newton on those points, radius fixed, and kept only when its inliers
-span :data:`MIN_SPAN_DEG` and the blob lies inside the disk.
+pair of :data:`CANDIDATE_POINTS` of them, scored on up to :data:`MAX_POINTS`). It is refined by
+Gauss-Newton on those points, radius fixed, and kept only when its inliers span :data:`MIN_SPAN_DEG`
+and the blob lies inside the disk.
 """
 
 from __future__ import annotations
@@ -35,8 +36,10 @@ MIN_SPAN_DEG = 100.0
 #: Least share of the outline inside the disk (plus the inlier band): the blob is part of the disk.
 MIN_INSIDE = 0.95
 
-#: Most outline points used (evenly sub-sampled): the pairs grow as the square.
-MAX_POINTS = 48
+#: Most outline points whose pairs make the candidate centres (evenly sub-sampled: the pairs grow as
+#: the square), and most points that score them.
+CANDIDATE_POINTS = 16
+MAX_POINTS = 64
 
 
 def _candidates(pts: np.ndarray, r: float, centroid: np.ndarray) -> np.ndarray:
@@ -57,6 +60,11 @@ def _candidates(pts: np.ndarray, r: float, centroid: np.ndarray) -> np.ndarray:
     return np.where(nearer[:, None], plus, minus)
 
 
+def _subsample(pts: np.ndarray, most: int) -> np.ndarray:
+    """At most ``most`` of ``pts``, evenly spaced along the outline."""
+    return pts if len(pts) <= most else pts[np.linspace(0, len(pts) - 1, most).astype(int)]
+
+
 def _refine(pts: np.ndarray, c: np.ndarray, r: float) -> np.ndarray:
     """Gauss-Newton on the centre: ``min sum (|p_i - c| - r)^2``, radius fixed."""
     for _ in range(8):
@@ -65,7 +73,11 @@ def _refine(pts: np.ndarray, c: np.ndarray, r: float) -> np.ndarray:
         if np.any(n < 1e-9):
             break
         J = -d / n[:, None]
-        step = np.linalg.lstsq(J, -(n - r), rcond=None)[0]
+        JT = J.T
+        try:
+            step = np.linalg.solve(JT @ J, -(JT @ (n - r)))
+        except np.linalg.LinAlgError:
+            break
         c = c + step
         if float(step @ step) < 1e-8:
             break
@@ -77,11 +89,9 @@ def known_radius_centre(outline: np.ndarray, radius_px: float, centroid: np.ndar
     on (module docstring), or None when no arc of it is long enough."""
     if not (math.isfinite(radius_px) and radius_px > 1.5) or len(outline) < 8:
         return None
-    pts = np.asarray(outline, float)
-    if len(pts) > MAX_POINTS:
-        pts = pts[np.linspace(0, len(pts) - 1, MAX_POINTS).astype(int)]
+    pts = _subsample(np.asarray(outline, float), MAX_POINTS)
     r = float(radius_px)
-    cands = _candidates(pts, r, np.asarray(centroid, float))
+    cands = _candidates(_subsample(pts, CANDIDATE_POINTS), r, np.asarray(centroid, float))
     if not len(cands):
         return None
     dist = np.sqrt(((pts[None, :, :] - cands[:, None, :]) ** 2).sum(-1))   # (M, N)
