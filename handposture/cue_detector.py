@@ -46,8 +46,6 @@ OUTLINE_HUE_FACTOR = 1.6
 WEAK_RING_SCORE = 0.25
 
 
-
-
 class CueDetector:
     """Finds the eight cues in BGR frames, searching small windows near predictions.
 
@@ -160,18 +158,18 @@ class CueDetector:
         x0, y0 = max(0, int(lu) - half), max(0, int(lv) - half)
         x1, y1 = min(hsv.shape[1], int(lu) + half + 1), min(hsv.shape[0], int(lv) + half + 1)
         patch = hsv[y0:y1, x0:x1]
-        mask = self._tip_mask(patch, k, loose=True)
+        mask = np.ascontiguousarray(self._tip_mask(patch, k, loose=True))
         _, saturation, value = cv2.split(patch)  # contiguous channels, in one call
-        fit = unoccluded_circle(np.ascontiguousarray(mask), value, self.colors.dark_value,
-                                np.array([lu - x0, lv - y0]), r, saturation=saturation)
-        if fit is None and predicted_radius_px is not None and math.isfinite(predicted_radius_px) \
+        centroid = np.array([lu - x0, lv - y0])
+        outline = blob_outline(mask, centroid)
+        fit = unoccluded_circle(mask, value, self.colors.dark_value, centroid, r, saturation=saturation,
+                                outline=outline)
+        if fit is None and outline is not None and predicted_radius_px is not None \
+                and math.isfinite(predicted_radius_px) \
                 and blob.area < PARTIAL_DISK_FRACTION * math.pi * predicted_radius_px ** 2:
             # A partly hidden tip with no free arc (seen against the dark hand): the disk of the
             # predicted radius its outline's arcs fit (the outline pixels lie half a pixel inside).
-            centroid = np.array([lu - x0, lv - y0])
-            outline = blob_outline(np.ascontiguousarray(mask), centroid)
-            c = None if outline is None else known_radius_centre(outline[1], predicted_radius_px - 0.5,
-                                                                 centroid)
+            c = known_radius_centre(outline[1], predicted_radius_px - 0.5, centroid)
             if c is not None:
                 return Blob(c + [x0 + origin[0], y0 + origin[1]], blob.area, blob.score, blob.weak)
         if fit is None or blob.area >= WHOLE_DISK_FRACTION * math.pi * fit[1] ** 2:

@@ -184,7 +184,9 @@ def _free_outline(pts: np.ndarray, unit: np.ndarray, comp: np.ndarray, value: np
 
 def unoccluded_circle(mask: np.ndarray, value: np.ndarray, dark_value: float,
                       centroid: np.ndarray, blob_radius: float,
-                      saturation: np.ndarray | None = None) -> tuple[np.ndarray, float] | None:
+                      saturation: np.ndarray | None = None,
+                      outline: tuple[np.ndarray, np.ndarray] | None = None
+                      ) -> tuple[np.ndarray, float] | None:
     """The tip disk fitted to the unoccluded outline of its blob.
 
     Parameters
@@ -200,12 +202,15 @@ def unoccluded_circle(mask: np.ndarray, value: np.ndarray, dark_value: float,
     saturation:
         (H, W) uint8, the patch's S channel, for the sub-pixel edges (None: the pixel outline, and
         half a pixel added to the radius).
+    outline:
+        :func:`blob_outline` of ``mask`` and ``centroid`` when the caller has it (None: computed here).
 
     Returns
     -------
     ``(centre (2,), radius)`` in patch coordinates, or None when the arc is too short.
     """
-    outline = blob_outline(mask, centroid)
+    if outline is None:
+        outline = blob_outline(mask, centroid)
     if outline is None:
         return None
     comp, pts = outline
