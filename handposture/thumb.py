@@ -33,7 +33,7 @@ from .ik import REACH_TOL_M
 from .model import FingerModel, HandModel
 from .thumb_ik import thumb_ik
 
-#: Samples of the line of sight for the thumb tip's depth spread (ThumbSolver.depth_spread).
+#: Samples of the line of sight for the thumb tip's depth spread (ThumbSolver.depth_moments).
 SPREAD_SAMPLES = 13
 
 
@@ -242,8 +242,3 @@ def weighted_moments(values: np.ndarray, keep: np.ndarray, loglik: np.ndarray) -
     w /= w.sum()
     mean = float(w @ v)
     return mean, math.sqrt(max(float(w @ (v - mean) ** 2), 0.0))
-
-
-def weighted_spread(values: np.ndarray, keep: np.ndarray, loglik: np.ndarray) -> float:
-    """Standard deviation of ``values`` over ``keep`` with weights ``exp(loglik)`` (NaN if none kept)."""
-    return weighted_moments(values, keep, loglik)[1]
