@@ -50,7 +50,7 @@ import numpy as np
 
 from handposture.track import TrackFrame
 
-from .grasp import OCCLUDED_WEIGHT, HandGrasp
+from .grasp import OCCLUDED_WEIGHT, HandGrasp, hand_grasp
 
 #: Least standard deviation across a line of sight in the hand frame: the wrist's rotation error
 #: (about half a degree) at the tips' 0.1 m from the wrist, metres.
@@ -156,13 +156,12 @@ class TipFusion:
         return self.estimate()
 
     def _add_gap(self, frame: TrackFrame) -> None:
-        """The frame's own thumb-index distance into the decayed average (:attr:`slow_gap_m`)."""
-        if not frame.ok or frame.points_camera_m is None or frame.posture is None:
-            return
-        length = float(np.linalg.norm(frame.points_camera_m[1, 3] - frame.points_camera_m[0, 3]))
-        if math.isfinite(length):
-            w = OCCLUDED_WEIGHT if ("thumb" in frame.occluded or "index" in frame.occluded) else 1.0
-            self._gap += w * np.array([length, 1.0])
+        """The frame's own thumb-index distance (:func:`servo.teleop.grasp.hand_grasp`'s gap, with its
+        weight) into the decayed average (:attr:`slow_gap_m`)."""
+        grasp = hand_grasp(frame)
+        if grasp is not None:  # the distance in the camera frame, as the posture's points give it
+            length = float(np.linalg.norm(frame.points_camera_m[1, 3] - frame.points_camera_m[0, 3]))
+            self._gap += grasp.weight * np.array([length, 1.0])
 
     @property
     def slow_gap_m(self) -> float | None:
