@@ -58,12 +58,16 @@ class Blob:
         Score in 0..1 (see the module docstring).
     weak:
         Kept only by a ring floor: background, not glove, around it.
+    edge_radius_px:
+        Sub-pixel radius of the disk fitted to the whole outline of a tip seen (nearly) whole, its
+        apparent size (:mod:`handposture.tip_size`); NaN when not measured.
     """
 
     uv: np.ndarray
     area: float
     score: float
     weak: bool = False
+    edge_radius_px: float = math.nan
 
 
 def all_finite(a) -> bool:

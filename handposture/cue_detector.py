@@ -33,6 +33,13 @@ WHITE_CONTRAST_LEVELS: tuple[float | None, ...] = (None, 0.8)
 #: A tip blob covering this fraction of its fitted disk keeps its centroid (see _tip_centre).
 WHOLE_DISK_FRACTION = 1.01
 
+#: A tip blob covering this fraction of the disk fitted to its unoccluded outline is seen whole enough
+#: for the disk's radius to be its apparent size (``Blob.edge_radius_px``, :mod:`handposture.tip_size`).
+#: Measured against a test of roundness over the whole outline (circle residual <= 0.35 px, arc
+#: >= 330 deg), which does not need the free arcs: grasp trials 0-199, 3 points, 132 against 129
+#: successes, 129 without the size term.
+SIZE_DISK_FRACTION = 0.9
+
 #: A tip blob under this fraction of its predicted disk's area, with no free arc to fit, is centred by
 #: the disk of the predicted radius its outline fits (:func:`handposture.tip_ransac.known_radius_centre`).
 #: On 30 grasp demonstrations (16 % of the seen tips partly hidden) the cue error of tips with 50-70 %
@@ -147,7 +154,9 @@ class CueDetector:
         """The blob with its centre moved to the disk fitted to its unoccluded outline
         (:func:`handposture.tip_circle.unoccluded_circle`) in tip ``k``'s loose colour mask, when the
         outline allows a fit and the blob covers less than :data:`WHOLE_DISK_FRACTION` of that disk
-        (a partly hidden tip, whose centroid is pulled away from the centre). A partly hidden tip
+        (a partly hidden tip, whose centroid is pulled away from the centre); when it covers
+        :data:`SIZE_DISK_FRACTION` of it, the disk's radius is the blob's ``edge_radius_px``. A partly
+        hidden tip
         without such an arc (seen against the dark hand) is centred on the disk of the predicted
         radius ``predicted_radius_px`` that its outline's arcs fit (:data:`PARTIAL_DISK_FRACTION`).
         The mask is a per-pixel test: it is made for the patch around the blob only, not the whole
@@ -172,10 +181,14 @@ class CueDetector:
             c = known_radius_centre(outline[1], predicted_radius_px - 0.5, centroid)
             if c is not None:
                 return Blob(c + [x0 + origin[0], y0 + origin[1]], blob.area, blob.score, blob.weak)
-        if fit is None or blob.area >= WHOLE_DISK_FRACTION * math.pi * fit[1] ** 2:
-            return blob  # no arc to fit, or the disk is nearly whole: its centroid is the better centre
-        centre, _ = fit
-        return Blob(centre + [x0 + origin[0], y0 + origin[1]], blob.area, blob.score, blob.weak)
+        if fit is None:
+            return blob  # no arc to fit
+        centre, radius = fit
+        size = radius if blob.area >= SIZE_DISK_FRACTION * math.pi * radius ** 2 else math.nan
+        if blob.area >= WHOLE_DISK_FRACTION * math.pi * radius ** 2:
+            # the disk is nearly whole: its centroid is the better centre
+            return Blob(blob.uv, blob.area, blob.score, blob.weak, size)
+        return Blob(centre + [x0 + origin[0], y0 + origin[1]], blob.area, blob.score, blob.weak, size)
 
     def find_whites(self, image_bgr: np.ndarray, predicted: np.ndarray | None, radius: float,
                     half: float | None, max_blobs: int = 3, hsv: np.ndarray | None = None,

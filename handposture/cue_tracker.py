@@ -55,19 +55,22 @@ class _PalmCandidates(NamedTuple):
 
 @dataclass(frozen=True)
 class _FoundCues:
-    """The cues found so far in a frame, filled in place: positions (8, 2), scores (8,), radii (8,)."""
+    """The cues found so far in a frame, filled in place: positions (8, 2), scores (8,), radii (8,)
+    and apparent sizes (8,)."""
 
     uv: np.ndarray
     confidence: np.ndarray
     radius: np.ndarray
+    edge_radius: np.ndarray
 
     @staticmethod
     def none() -> _FoundCues:
-        return _FoundCues(np.full((8, 2), np.nan), np.zeros(8), np.full(8, np.nan))
+        return _FoundCues(np.full((8, 2), np.nan), np.zeros(8), np.full(8, np.nan), np.full(8, np.nan))
 
     def take(self, i: int, blob: Blob) -> None:
-        """Cue ``i`` is ``blob`` (its equivalent radius ``sqrt(area / pi)``)."""
+        """Cue ``i`` is ``blob`` (its equivalent radius ``sqrt(area / pi)``, its fitted disk's radius)."""
         self.uv[i], self.confidence[i], self.radius[i] = blob.uv, blob.score, np.sqrt(blob.area / np.pi)
+        self.edge_radius[i] = blob.edge_radius_px
 
 
 class CueTracker:
@@ -126,7 +129,8 @@ class CueTracker:
         self._track_tips(image_bgr, pred, radius, full_frame, shared, found)
         seen = self._advance(found)
         return CueSet(found.uv, seen, np.where(seen, found.confidence, 0.0), found.radius, full_frame,
-                      *(candidates if candidates is not None else (None, None, None)))
+                      *(candidates if candidates is not None else (None, None, None)),
+                      edge_radius_px=np.where(seen, found.edge_radius, np.nan))
 
     def _predicted(self, prediction: CuePrediction | None) -> tuple[np.ndarray, np.ndarray]:
         """Predicted positions (8, 2) and radii (8,): the caller's where it gives them, else the

@@ -58,6 +58,9 @@ class CueSet:
         After a whole-frame search, every palm-dot blob found, (n, 2), (n,) and (n,) (weak: with
         background rather than glove around it), best first (the three in ``uv_px`` are the
         likeliest triple among them); None otherwise.
+    edge_radius_px:
+        Shape (8,), the sub-pixel radius of a tip seen whole (its apparent size,
+        :mod:`handposture.tip_size`); NaN where not measured (and for the palm dots). None: unknown.
     """
 
     uv_px: np.ndarray
@@ -68,6 +71,7 @@ class CueSet:
     palm_candidates_px: np.ndarray | None = None
     palm_candidate_radius_px: np.ndarray | None = None
     palm_candidate_weak: np.ndarray | None = None
+    edge_radius_px: np.ndarray | None = None
 
     @property
     def palm_uv_px(self) -> np.ndarray:

@@ -34,6 +34,7 @@ from .palm_search import SWITCH_MARGIN, PalmHypothesis, PalmSearch
 from .posture import HandPosture, WristPose
 from .smoothing import PostureSmoother
 from .thumb import ThumbSolver, weighted_moments
+from .tip_size import SizeScale, apparent_radius_px, size_log_likelihood, sphere_gain
 from .track import TrackFrame
 
 #: Frames without the palm after which the history is dropped.
@@ -51,6 +52,9 @@ CONFIRM_FRAMES = 5
 
 #: Consecutive frames with seen tips out of reach after which the other hypotheses are re-checked.
 REACQUIRE_FRAMES = 3
+
+#: Least gap between the blobs of two tips for either one's fitted disk to be its apparent size (px).
+SIZE_CLEARANCE_PX = 3.0
 
 #: Standard deviation of a tip cue's centre (pixels), and of a tip that was not seen (m), for the
 #: uncertainty each tracked tip carries (TrackFrame.tip_sigma_m).
@@ -73,10 +77,13 @@ class HandTracker:
         (:mod:`handposture.finger_filter`) instead of the paper's rule with the prediction term.
         Off by default: on the bench it made the visible tips worse (see the tracking section's
         ``filt mm`` column).
+    tip_size:
+        Weigh each family by the apparent size of its tip seen whole (:mod:`handposture.tip_size`,
+        its scale calibrated online on the sequence).
     """
 
     def __init__(self, model: HandModel, camera: PinholeCamera, smoothing: bool = True,
-                 finger_filter: bool = False, finger_directions: bool = True):
+                 finger_filter: bool = False, finger_directions: bool = True, tip_size: bool = True):
         self.model = model
         self.camera = camera
         self.colors = ColorAdapter(cue_colors(model))
@@ -97,6 +104,9 @@ class HandTracker:
         self.family = (FamilyFilter(self.fingers.q0_grid, self.fingers.rest_q0[:, 0])
                        if finger_filter else None)
         self._pending_colors: tuple | None = None  # a confident frame's colour update, deferred
+        self.tip_size = bool(tip_size)
+        #: The apparent-size scale of this camera and glove, kept across losses of the hand.
+        self.size_scale = SizeScale()
         self.reset()
 
     def reset(self) -> None:
@@ -132,7 +142,8 @@ class HandTracker:
         uv[:3], rad[:3] = hyp.palm_uv_px, hyp.palm_radius_px
         self.cues.last[:3], self.cues.radius[:3] = uv[:3], rad[:3]
         self.cues.velocity[:3], self.cues.lost[:3] = 0.0, 0
-        return CueSet(uv, cues.seen, cues.confidence, rad, cues.full_frame)
+        return CueSet(uv, cues.seen, cues.confidence, rad, cues.full_frame,
+                      edge_radius_px=cues.edge_radius_px)
 
     # -------------------------------------------------------------- wrist
     def _wrist(self, cues: CueSet, pred: HandPosture | None) -> tuple[WristPose, CueSet, np.ndarray | None]:
@@ -186,7 +197,8 @@ class HandTracker:
 
     # -------------------------------------------------------------- fingers
     def _fit_fingers(self, R: np.ndarray, t: np.ndarray, rays: np.ndarray, seen: np.ndarray,
-                     q_pred: np.ndarray | None, directions: np.ndarray | None = None
+                     q_pred: np.ndarray | None, directions: np.ndarray | None = None,
+                     sizes: tuple[np.ndarray, np.ndarray] | None = None
                      ) -> tuple[FingerFit, np.ndarray, np.ndarray]:
         """index..little, and the mean and standard deviation (4,) of each seen tip's distance along
         its line of sight.
@@ -196,7 +208,11 @@ class HandTracker:
         prediction term (:meth:`FingerSolver.rule_score`), plus, for the
         fingers whose attachment direction was seen (``directions`` (4,), NaN where not), the
         agreement of each candidate's image direction from tip to distal joint with it
-        (:mod:`handposture.finger_direction`); or by the filter over the families in time
+        (:mod:`handposture.finger_direction`), and for the tips seen whole (``sizes``: measured
+        radius and line-of-sight gain (4,) each, :meth:`_size_inputs`) the agreement of each
+        candidate's distance with the tip's apparent size (:mod:`handposture.tip_size`, once its
+        scale is calibrated; each such tip adds a calibration sample at the family's mean without the
+        size term); or by the filter over the families in time
         (:mod:`handposture.finger_filter`), restarted after an acquisition or a switch. The spread is
         over the reachable candidates of the family, weighted by the direction's likelihood where it
         was seen (the rule is a choice, not a likelihood: it does not narrow it).
@@ -210,14 +226,19 @@ class HandTracker:
             grid = self.fingers.family_grid(origin, dirs, None if q_pred is None else q_pred[:, 0])
         cand, margin, lam = self.fingers.evaluate(origin, dirs, grid)
         loglik = self._direction_scores(R, t, cand, directions, seen) if observed else np.zeros(lam.shape)
-        mean, sigma = np.array([weighted_moments(lam[i], seen[i] & (margin[i] >= 0), loglik[i])
-                                for i in range(4)]).T
         if self.family is not None:
             if q_pred is None:
                 self.family.reset()
             score = self.family.update(cand, margin, seen)
+        else:
+            score = self.fingers.rule_score(grid, cand, margin, q_pred)
+        size_ll = self._size_scores(lam, sizes, seen, score + loglik, margin)
+        if size_ll is not None:
+            loglik = loglik + size_ll
+        mean, sigma = np.array([weighted_moments(lam[i], seen[i] & (margin[i] >= 0), loglik[i])
+                                for i in range(4)]).T
+        if self.family is not None:
             return self.fingers.fit_scored(R, t, rays, seen, score + loglik, q_pred), mean, sigma
-        score = self.fingers.rule_score(grid, cand, margin, q_pred)
         return self.fingers.fit_scored(R, t, rays, seen, score + loglik, q_pred, grid), mean, sigma
 
     def _direction_scores(self, R: np.ndarray, t: np.ndarray, cand: np.ndarray,
@@ -240,17 +261,83 @@ class HandTracker:
         d = uv[:, 0] - uv[:, 1]
         return direction_log_likelihood(np.arctan2(d[:, 1], d[:, 0]), direction)
 
-    def _fit_thumb(self, image_bgr, cues: CueSet, cue_pred, R, t, ray, q_pred):
+    def _size_inputs(self, cues: CueSet, rays: np.ndarray,
+                     t: np.ndarray) -> tuple[np.ndarray, np.ndarray] | None:
+        """Each tip's measured apparent radius (5,) and its line of sight's gain ``g`` (5,)
+        (:func:`handposture.tip_size.sphere_gain`, at the wrist's distance: ``g`` barely depends on
+        it); NaN where not measured. None when the tracker does not use the size."""
+        edge = cues.edge_radius_px
+        if not self.tip_size or edge is None:
+            return None
+        measured = np.where(cues.tip_seen, np.asarray(edge[3:], float), np.nan)
+        # A tip touching another one (a pinch) may be hidden in part by it: its outline there is
+        # the other sphere's, not its own, and the fitted disk is not its size.
+        uv, rad = cues.tip_uv_px, cues.radius_px[3:]
+        gap = np.linalg.norm(uv[:, None] - uv[None], axis=2) - rad[:, None] - rad[None] - SIZE_CLEARANCE_PX
+        np.fill_diagonal(gap, np.inf)
+        measured = np.where(np.any(gap < 0, axis=1), np.nan, measured)
+        gain = np.full(5, np.nan)
+        distance = float(np.linalg.norm(t))
+        for k in np.nonzero(np.isfinite(measured))[0]:
+            gain[k] = sphere_gain(self.camera, rays[k], self.model.tip_radius_m, distance)
+        return measured, gain
+
+    def _size_scores(self, lam: np.ndarray, sizes, seen: np.ndarray, score: np.ndarray,
+                     margin: np.ndarray) -> np.ndarray | None:
+        """``log L`` (4, K) of index..little's candidate distances ``lam`` under their tips' apparent
+        sizes (None when none is measured or the scale is not yet calibrated; the unreachable
+        candidates, ``margin < 0``, get the row's least); then each measured tip calibrates the scale
+        at the candidate ``score`` (the fit's score without the size) chooses."""
+        if sizes is None:
+            return None
+        measured, gain = sizes
+        rows = np.nonzero(seen & np.isfinite(measured))[0]
+        if rows.size == 0:
+            return None
+        radius_m, scale = self.model.tip_radius_m, self.size_scale.value
+        out = np.zeros(lam.shape) if scale is not None else None
+        ratios = []
+        for i in rows:
+            predicted = apparent_radius_px(gain[i], lam[i], radius_m)
+            if out is not None:
+                ll = size_log_likelihood(float(measured[i]), predicted, scale)
+                # No unreachable candidate may gain on a reachable one by its size.
+                out[i] = np.where(margin[i] >= 0, ll, ll.min())
+            ratios.append(float(measured[i]) / float(predicted[int(np.argmax(score[i]))]))
+        for ratio in ratios:  # after this frame's terms: no tip calibrates its own
+            self.size_scale.add(ratio)
+        return out
+
+    def _thumb_score(self, R: np.ndarray, t: np.ndarray, direction: float, measured: float, gain: float):
+        """The thumb's candidate score ``q (S, 3) -> log L (S,)``: its attachment direction's and its
+        apparent size's terms where each is known; None when neither is."""
+        scale = self.size_scale.value
+        use_size = scale is not None and math.isfinite(measured) and math.isfinite(gain)
+        if not math.isfinite(direction) and not use_size:
+            return None
+        thumb = self.model.fingers[0]
+
+        def score(q: np.ndarray) -> np.ndarray:
+            out = self._direction_loglik(0, q, R, t, direction) if math.isfinite(direction) else 0.0
+            if use_size:
+                tips = finger_points_hand(thumb, q)[:, 3] @ R.T + t
+                predicted = apparent_radius_px(gain, np.linalg.norm(tips, axis=1), self.model.tip_radius_m)
+                out = out + size_log_likelihood(measured, predicted, scale)
+            return np.asarray(out, float) * np.ones(len(q))
+        return score
+
+    def _fit_thumb(self, image_bgr, cues: CueSet, cue_pred, R, t, ray, q_pred, size=(math.nan, math.nan)):
         """The thumb (:class:`ThumbSolver`): along its line of sight by the attachment direction when
-        it is seen (as the fingers, :meth:`_fit_fingers`), else where the predicted plane meets it."""
+        it is seen and by its apparent size (``size``: measured radius and gain) when it is measured
+        (as the fingers, :meth:`_fit_fingers`), else where the predicted plane meets it."""
         direction = self._attachment_directions(image_bgr, cues, cue_pred, fingers=(0,))[0] \
             if self.directions else math.nan
-        if not math.isfinite(direction):
+        score = self._thumb_score(R, t, direction, *size)
+        if score is None:
             fit = self.thumb.fit(R, t, ray, q_pred)
             mean, sigma = self.thumb.depth_moments(R, t, ray, q_pred)
             return replace(fit, depth_sigma_m=sigma, depth_mean_m=mean)
-        return self.thumb.fit_scored(R, t, ray, lambda q: self._direction_loglik(0, q, R, t, direction),
-                                     q_pred)
+        return self.thumb.fit_scored(R, t, ray, score, q_pred)
 
     def _attachment_directions(self, image_bgr: np.ndarray, cues: CueSet,
                                cue_pred: CuePrediction | None, fingers=(1, 2, 3, 4)) -> np.ndarray:
@@ -333,8 +420,10 @@ class HandTracker:
         seen = cues.tip_seen
         rays = self.search.tip_rays(cues)
         directions = self._attachment_directions(image_bgr, cues, cue_pred) if self.directions else None
-        fit, mean, along = self._fit_fingers(R, t, rays[1:], seen[1:],
-                                             None if q_pred is None else q_pred[1:], directions)
+        sizes = self._size_inputs(cues, rays, t)
+        fit, mean, along = self._fit_fingers(R, t, rays[1:], seen[1:], None if q_pred is None else q_pred[1:],
+                                             directions,
+                                             None if sizes is None else (sizes[0][1:], sizes[1][1:]))
         q[1:] = np.where(seen[1:, None], fit.angles_rad, q[1:])
         unreachable = np.nonzero(seen[1:] & ~fit.reachable)[0]
         for i in unreachable:
@@ -342,7 +431,8 @@ class HandTracker:
         self.unreachable_frames = self.unreachable_frames + 1 if unreachable.size else 0
         along, mean = np.concatenate([[math.nan], along]), np.concatenate([[math.nan], mean])
         if seen[0]:
-            th = self._fit_thumb(image_bgr, cues, cue_pred, R, t, rays[0], q[0])
+            th = self._fit_thumb(image_bgr, cues, cue_pred, R, t, rays[0], q[0],
+                                 (math.nan, math.nan) if sizes is None else (sizes[0][0], sizes[1][0]))
             q[0], along[0], mean[0] = th.q_rad, th.depth_sigma_m, th.depth_mean_m
             if not th.reachable:
                 warnings.append(f"thumb tip cue out of reach by {1000 * th.distance_m:.1f} mm")

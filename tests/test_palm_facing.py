@@ -34,7 +34,7 @@ def test_facing_is_the_angle_to_the_camera_below_90_plus_the_margin(model):
     assert checked > 300
 
 
-def _wrong_edge_on_frames(monkeypatch, margin_deg: float) -> tuple[int, int]:
+def _wrong_edge_on_frames(monkeypatch, margin_deg: float, tip_size: bool) -> tuple[int, int]:
     from servo.experiments.trial_config import TrialConfig
     from servo.experiments.trials import _model, _setup, trial_demonstration, with_trial_glove_camera
 
@@ -42,7 +42,7 @@ def _wrong_edge_on_frames(monkeypatch, margin_deg: float) -> tuple[int, int]:
     model, setup = _model(), _setup(None)
     config = with_trial_glove_camera(9, TrialConfig(feature_sets=("3",)), setup)
     demo = trial_demonstration(9, config, setup, model)
-    tracker = HandTracker(model, config.glove_camera)
+    tracker = HandTracker(model, config.glove_camera, tip_size=tip_size)
     wrong = ok = 0
     images = render_sequence(demo.sequence, model, config.glove_camera, config.render_options, 9)
     for i, (image, truth) in enumerate(images):
@@ -53,13 +53,17 @@ def _wrong_edge_on_frames(monkeypatch, margin_deg: float) -> tuple[int, int]:
     return wrong, ok
 
 
-@pytest.mark.parametrize("margin_deg, most_wrong", [(FACING_MARGIN_DEG, 2), (0.0, None)])
-def test_grasp_trial_9_stays_on_its_palm_through_the_edge_on_view(monkeypatch, margin_deg, most_wrong):
+@pytest.mark.parametrize("margin_deg, tip_size, most_wrong",
+                         [(FACING_MARGIN_DEG, True, 2), (0.0, False, None), (0.0, True, 2)])
+def test_grasp_trial_9_stays_on_its_palm_through_the_edge_on_view(monkeypatch, margin_deg, tip_size,
+                                                                    most_wrong):
     """Trial 9's palm turns to edge-on from frame 44 on, the dots still seen (they stand out of the
-    back of the hand). With the strict test (0 degrees past edge-on) the true pose scored as turned
-    away and a hypothesis of another labelling, 34 to 107 degrees off, replaced it on most frames
-    from 64 on; with the margin at most two frames are more than 10 degrees off."""
-    wrong, ok = _wrong_edge_on_frames(monkeypatch, margin_deg)
+    back of the hand). With the strict test (0 degrees past edge-on) and the tracker of the time (no
+    tip-size term) the true pose scored as turned away and a hypothesis of another labelling, 34 to
+    107 degrees off, replaced it on most frames from 64 on; with the margin at most two frames are
+    more than 10 degrees off. The tips' apparent size (:mod:`handposture.tip_size`) alone keeps the
+    strict test on the true pose too (0 frames off when it came)."""
+    wrong, ok = _wrong_edge_on_frames(monkeypatch, margin_deg, tip_size)
     assert ok >= 50
     if most_wrong is None:
         assert wrong >= 20

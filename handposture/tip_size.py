@@ -1,0 +1,153 @@
+"""The apparent size of a tip sphere as a measurement of its distance along the line of sight.
+
+One tip cue leaves the finger a family of postures whose tips lie along its line of sight, 12 to 47 mm
+of it. The sphere's image shrinks as it moves away: a sphere of radius ``R`` at distance ``D`` from the
+optical centre subtends a cone of half-angle ``alpha``, ``sin(alpha) = R / D``, and its image has the
+radius
+
+.. math::
+
+    r(D) = g \\tan\\alpha = \\frac{g}{\\sqrt{D^2 / R^2 - 1}},
+
+with ``g`` a factor of the line of sight alone: ``f`` on the optical axis, about
+``f (1 / cos(theta) + 1 / cos^2(theta)) / 2`` at the angle ``theta`` off it (the image is an ellipse of
+semi-axes ``f tan(alpha) / cos(theta)`` across and ``f tan(alpha) / cos^2(theta)`` along the radial
+direction, and a circle fitted to it has about their mean), times the lens distortion's local scale.
+Every candidate of a tip's family lies on the same line of sight, so ``g`` is computed once per tip and
+frame (:func:`sphere_gain`), by projecting the sphere's silhouette at one distance with the camera,
+distortion included.
+
+The measured radius (``Blob.edge_radius_px``: a disk fitted to the sub-pixel edges of a tip seen
+whole) is not the geometric one: blur, the shading of the sphere's limb and the colour threshold move
+the edge (on the project's renderer by +6 % at 8 px, varying by about 1 % between sequences; on
+another renderer by 20 %). So the model is
+
+.. math::
+
+    r_{meas} = \\kappa\\, r(D) + \\varepsilon,
+
+with the scale ``kappa`` calibrated online (:class:`SizeScale`): the median of
+``r_meas / r(D_bar)`` over the recent tips, ``D_bar`` each tip's distance from the other evidence (its
+family's posterior mean without the size term), so that no frame calibrates on itself. Along a family
+the size gives the log-likelihood (Student-t, ``nu`` :data:`NU`, scale ``sigma = s kappa r(D)``, ``s``
+:data:`SIGMA_REL`; heavy-tailed for a blurred or partly hidden tip the fit took as whole):
+
+.. math::
+
+    \\log L(D) = -\\frac{\\nu + 1}{2}
+        \\log\\Big(1 + \\frac{(r_{meas} - \\kappa\\, r(D))^2}{\\nu \\sigma^2}\\Big).
+"""
+
+from __future__ import annotations
+
+import math
+from collections import deque
+
+import numpy as np
+
+from .camera import PinholeCamera
+
+#: Relative standard deviation of a measured tip radius about ``kappa r(D)``: the spread of
+#: ``r_meas / r(D)`` within a sequence (MAD 0.95 % on 30 grasp demonstrations, 1.4 % as a standard
+#: deviation) and the calibration's own error (0.5-1.4 %). On those demonstrations the visible tips'
+#: distance errors with 1.6 % and 2.5 % (median / p90 of the tips seen whole): 5.0 / 19.5 and
+#: 4.5 / 18.6 mm (4.98 / 31.9 without the size term).
+SIGMA_REL = 0.025
+
+#: Degrees of freedom of the Student-t likelihood.
+NU = 3.0
+
+#: Recent calibration samples kept (bounded memory) and the least number before the scale is used.
+CALIBRATION_WINDOW = 300
+CALIBRATION_MIN_SAMPLES = 20
+
+#: Silhouette points projected by :func:`sphere_gain`.
+SILHOUETTE_POINTS = 16
+
+
+def sphere_gain(camera: PinholeCamera, ray_camera: np.ndarray, radius_m: float,
+                distance_m: float) -> float:
+    """The factor ``g`` of the module docstring for the unit line of sight ``ray_camera`` (3,).
+
+    The sphere at ``distance_m`` along the ray has its silhouette on the circle of tangency, centre
+    ``c = D (1 - R^2 / D^2) d`` and radius ``rho = R sqrt(1 - R^2 / D^2)`` about ``d``; its
+    :data:`SILHOUETTE_POINTS` points are projected with ``camera`` (distortion included) and the
+    image radius is their mean distance from their centroid, so ``g = r sqrt(D^2 / R^2 - 1)``.
+    """
+    d = np.asarray(ray_camera, float)
+    d = d / np.linalg.norm(d)
+    R, D = float(radius_m), float(distance_m)
+    u = np.cross(d, [0.0, 1.0, 0.0] if abs(d[1]) < 0.9 else [1.0, 0.0, 0.0])
+    u /= np.linalg.norm(u)
+    v = np.cross(d, u)
+    phi = np.linspace(0.0, 2 * math.pi, SILHOUETTE_POINTS, endpoint=False)
+    centre = D * (1.0 - R * R / (D * D)) * d
+    rho = R * math.sqrt(1.0 - R * R / (D * D))
+    pts = centre + rho * (np.cos(phi)[:, None] * u + np.sin(phi)[:, None] * v)
+    uv = camera.project(pts)
+    r_px = float(np.mean(np.linalg.norm(uv - uv.mean(axis=0), axis=1)))
+    return r_px * math.sqrt(D * D / (R * R) - 1.0)
+
+
+def apparent_radius_px(gain: float, distance_m: np.ndarray, radius_m: float) -> np.ndarray:
+    """``r(D) = g / sqrt(D^2 / R^2 - 1)`` (pixels); NaN at ``D <= R`` (inside the sphere)."""
+    D = np.asarray(distance_m, float)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        return np.where(D > radius_m, gain / np.sqrt(D * D / (radius_m * radius_m) - 1.0), np.nan)
+
+
+def size_log_likelihood(measured_px: float, predicted_px: np.ndarray, scale: float) -> np.ndarray:
+    """``log L`` of the module docstring for candidates of geometric radius ``predicted_px``; 0 where
+    a prediction is not finite (the term then says nothing)."""
+    pred = scale * np.asarray(predicted_px, float)
+    with np.errstate(invalid="ignore"):
+        z2 = (measured_px - pred) ** 2 / (NU * (SIGMA_REL * pred) ** 2)
+        out = -0.5 * (NU + 1.0) * np.log1p(z2)
+    return np.where(np.isfinite(out), out, 0.0)
+
+
+class SizeScale:
+    """The online calibration of ``kappa`` (module docstring): the median of the ratios
+    ``r_meas / r(D_hat)`` of the last :data:`CALIBRATION_WINDOW` tips seen whole, ``D_hat`` each tip's
+    distance as the tracker chooses it without the size term (so that no tip calibrates on its own
+    size). The median is robust to the tips whose choice is wrong, and to a partly hidden tip taken as
+    whole.
+
+    Measured on 30 grasp demonstrations before choosing it: the median at the tracker's choice is
+    within 0.5-1.4 % of the true scale, where the marginal likelihood over each family (weighted by the
+    other evidence) was 1-5 % high, the families' mean along the line of sight favouring far tips.
+
+    >>> scale = SizeScale(min_samples=3)
+    >>> for ratio in (1.05, 1.07, 1.30):
+    ...     scale.add(ratio)
+    >>> scale.value
+    1.07
+    """
+
+    def __init__(self, window: int = CALIBRATION_WINDOW, min_samples: int = CALIBRATION_MIN_SAMPLES):
+        self.min_samples = int(min_samples)
+        self._ratios: deque[float] = deque(maxlen=int(window))
+        self._value: float | None = None
+
+    def reset(self) -> None:
+        self._ratios.clear()
+        self._value = None
+
+    def add(self, ratio: float) -> None:
+        """Add one ratio (non-finite and non-positive ones are ignored)."""
+        if math.isfinite(ratio) and ratio > 0:
+            self._ratios.append(float(ratio))
+            self._value = None
+
+    @property
+    def samples(self) -> int:
+        return len(self._ratios)
+
+    @property
+    def value(self) -> float | None:
+        """The median ratio, or None before ``min_samples`` samples."""
+        if len(self._ratios) < self.min_samples:
+            return None
+        if self._value is None:
+            self._value = float(np.median(np.fromiter(self._ratios, float)))
+        return self._value
