@@ -49,6 +49,14 @@ def evaluate(frames, truths, model, camera, ambiguity: bool = True) -> dict:
         outs = [filtered.track(img, i, tr.time_s)
                 for i, (img, tr) in enumerate(zip(frames, truths, strict=True))]
         result["finger_filter_visible_tip_mm_median"] = track_accuracy(outs, truths)["visible_tip_mm_median"]
+        # Ablation: without the tips' apparent size (handposture.tip_size).
+        plain = HandTracker(model, camera, tip_size=False)
+        outs = [plain.track(img, i, tr.time_s)
+                for i, (img, tr) in enumerate(zip(frames, truths, strict=True))]
+        acc = track_accuracy(outs, truths)
+        result["no_size_visible_tip_mm_median"] = acc["visible_tip_mm_median"]
+        result["no_size_visible_tip_mm_p95"] = acc["visible_tip_mm_p95"]
+        result["size_scale"] = tracker.size_scale.value
     return result
 
 
@@ -158,20 +166,26 @@ def table(results: dict) -> str:
 
     cols = [("ok%", "ok_rate_palm_visible", 100, ".1f"), ("rot°", "wrist_rot_deg_median", 1, ".2f"),
             ("t mm", "wrist_trans_mm_median", 1, ".1f"), ("vis mm", "visible_tip_mm_median", 1, ".1f"),
-            ("occ mm", "occluded_tip_mm_median", 1, ".1f"), ("all mm", "all_points_mm_median", 1, ".1f"),
+            ("vis p95", "visible_tip_mm_p95", 1, ".1f"), ("occ mm", "occluded_tip_mm_median", 1, ".1f"),
+            ("all mm", "all_points_mm_median", 1, ".1f"),
             ("cue px", "cue_px_median", 1, ".2f"), ("p95 px", "cue_px_p95", 1, ".2f"),
             ("depth mm", "visible_tip_depth_mm_median", 1, ".1f"),
             ("lat mm", "visible_tip_lateral_mm_median", 1, ".1f"),
             ("rule mm", "fit_true_cues_tip_mm_median", 1, ".1f"),
             ("q0* mm", "oracle_abduction_tip_mm_median", 1, ".1f"),
             ("filt mm", "finger_filter_visible_tip_mm_median", 1, ".1f"),
+            ("-size mm", "no_size_visible_tip_mm_median", 1, ".1f"),
+            ("-size p95", "no_size_visible_tip_mm_p95", 1, ".1f"),
+            ("κ", "size_scale", 1, ".3f"),
             ("1σ %", "visible_tip_within_1sigma", 100, ".0f"),
             ("fps", "tracker_fps", 1, ".0f"), ("fps+dec", "tracker_fps_with_decoding", 1, ".0f"),
             ("hsv fps", "hsv_fps", 1, ".0f")]
     lines = ["targets: ok>=99% rot<=2° t<=5mm vis<=8mm occ<=20mm cue<=0.5px fps>=500 (no decoding)",
              "rule mm / q0* mm: index..little tip error with the true wrist and exact cues, by the "
              "tracker's abduction rule / with the true abduction (what limits vis mm); filt mm: vis mm "
-             "with the filter over the abduction families in time (handposture.finger_filter); 1σ %: visible "
+             "with the filter over the abduction families in time (handposture.finger_filter); "
+             "-size mm / p95: vis mm without the tips' apparent size (handposture.tip_size), κ its "
+             "calibrated scale (-: never calibrated); 1σ %: visible "
              "tips within their stated along-sight sigma (honest: 50-80 %)",
 ]
     rows = format_rows(results, cols, 20)
