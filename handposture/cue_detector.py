@@ -40,6 +40,10 @@ WHOLE_DISK_FRACTION = 1.01
 #: successes, 129 without the size term.
 SIZE_DISK_FRACTION = 0.9
 
+#: ... and at most this fraction: a blob much larger than the disk its free arc fits has an arc that is
+#: not its silhouette (a grasp demonstration's index: a 5.5 px disk in a 6.9 px blob, 35 mm off).
+SIZE_DISK_MAX_FRACTION = 1.15
+
 #: A tip blob under this fraction of its predicted disk's area, with no free arc to fit, is centred by
 #: the disk of the predicted radius its outline fits (:func:`handposture.tip_ransac.known_radius_centre`).
 #: On 30 grasp demonstrations (16 % of the seen tips partly hidden) the cue error of tips with 50-70 %
@@ -155,7 +159,8 @@ class CueDetector:
         (:func:`handposture.tip_circle.unoccluded_circle`) in tip ``k``'s loose colour mask, when the
         outline allows a fit and the blob covers less than :data:`WHOLE_DISK_FRACTION` of that disk
         (a partly hidden tip, whose centroid is pulled away from the centre); when it covers
-        :data:`SIZE_DISK_FRACTION` of it, the disk's radius is the blob's ``edge_radius_px``. A partly
+        :data:`SIZE_DISK_FRACTION` to :data:`SIZE_DISK_MAX_FRACTION` of it, the disk's radius is the
+        blob's ``edge_radius_px``. A partly
         hidden tip
         without such an arc (seen against the dark hand) is centred on the disk of the predicted
         radius ``predicted_radius_px`` that its outline's arcs fit (:data:`PARTIAL_DISK_FRACTION`).
@@ -184,7 +189,8 @@ class CueDetector:
         if fit is None:
             return blob  # no arc to fit
         centre, radius = fit
-        size = radius if blob.area >= SIZE_DISK_FRACTION * math.pi * radius ** 2 else math.nan
+        cover = blob.area / (math.pi * radius ** 2)
+        size = radius if SIZE_DISK_FRACTION <= cover <= SIZE_DISK_MAX_FRACTION else math.nan
         if blob.area >= WHOLE_DISK_FRACTION * math.pi * radius ** 2:
             # the disk is nearly whole: its centroid is the better centre
             return Blob(blob.uv, blob.area, blob.score, blob.weak, size)
