@@ -89,3 +89,16 @@ def track_accuracy(tracked: Sequence[TrackFrame], truth: Sequence[TrackFrame]) -
                         ("visible_tip_depth_mm", depth), ("visible_tip_lateral_mm", lateral)):
         result[f"{key}_median"], result[f"{key}_p95"] = _stats(values)
     return result
+
+
+def visible_tip_errors_mm(tracked: Sequence[TrackFrame], truth: Sequence[TrackFrame]) -> np.ndarray:
+    """The 3D errors (mm) of the tips the truth calls visible, over the tracked frames with a posture
+    (the values whose median is :func:`track_accuracy`'s ``visible_tip_mm_median``)."""
+    out = []
+    for t, tr in zip(tracked, truth, strict=False):
+        if not t.ok or t.points_camera_m is None or tr.points_camera_m is None or tr.posture is None:
+            continue
+        v = tr.visible or {}
+        keep = [k for k, name in enumerate(FINGER_NAMES) if v.get(name, 1.0) >= VISIBLE]
+        out.extend(1e3 * np.linalg.norm(t.points_camera_m[keep, 3] - tr.points_camera_m[keep, 3], axis=1))
+    return np.asarray(out, float)

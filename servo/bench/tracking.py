@@ -26,6 +26,9 @@ from handposture.model import FINGER_NAMES, load_hand_model
 from handposture.track import read_track
 from handposture.tracker import HandTracker
 
+from .tip_ablation import ablate, table_rows
+from .tip_ablation import plot as plot_ablation
+
 SAMPLES = Path(__file__).resolve().parents[3] / "shared" / "data"
 
 
@@ -36,6 +39,7 @@ def evaluate(frames, truths, model, camera, ambiguity: bool = True) -> dict:
     t0 = time.perf_counter()
     outs = [tracker.track(img, i, tr.time_s) for i, (img, tr) in enumerate(zip(frames, truths, strict=True))]
     track_s = time.perf_counter() - t0
+    tracked = outs
     t0 = time.perf_counter()
     for img in frames:
         cv2.cvtColor(img, cv2.COLOR_BGR2HSV)
@@ -49,13 +53,8 @@ def evaluate(frames, truths, model, camera, ambiguity: bool = True) -> dict:
         outs = [filtered.track(img, i, tr.time_s)
                 for i, (img, tr) in enumerate(zip(frames, truths, strict=True))]
         result["finger_filter_visible_tip_mm_median"] = track_accuracy(outs, truths)["visible_tip_mm_median"]
-        # Ablation: without the tips' apparent size (handposture.tip_size).
-        plain = HandTracker(model, camera, tip_size=False)
-        outs = [plain.track(img, i, tr.time_s)
-                for i, (img, tr) in enumerate(zip(frames, truths, strict=True))]
-        acc = track_accuracy(outs, truths)
-        result["no_size_visible_tip_mm_median"] = acc["visible_tip_mm_median"]
-        result["no_size_visible_tip_mm_p95"] = acc["visible_tip_mm_p95"]
+        # The fingertip ablation: the paper's rule, then each addition (servo.bench.tip_ablation).
+        result["tip_ablation"] = ablate(frames, truths, model, camera, tracked)
         result["size_scale"] = tracker.size_scale.value
     return result
 
@@ -174,8 +173,6 @@ def table(results: dict) -> str:
             ("rule mm", "fit_true_cues_tip_mm_median", 1, ".1f"),
             ("q0* mm", "oracle_abduction_tip_mm_median", 1, ".1f"),
             ("filt mm", "finger_filter_visible_tip_mm_median", 1, ".1f"),
-            ("-size mm", "no_size_visible_tip_mm_median", 1, ".1f"),
-            ("-size p95", "no_size_visible_tip_mm_p95", 1, ".1f"),
             ("κ", "size_scale", 1, ".3f"),
             ("1σ %", "visible_tip_within_1sigma", 100, ".0f"),
             ("fps", "tracker_fps", 1, ".0f"), ("fps+dec", "tracker_fps_with_decoding", 1, ".0f"),
@@ -184,10 +181,15 @@ def table(results: dict) -> str:
              "rule mm / q0* mm: index..little tip error with the true wrist and exact cues, by the "
              "tracker's abduction rule / with the true abduction (what limits vis mm); filt mm: vis mm "
              "with the filter over the abduction families in time (handposture.finger_filter); "
-             "-size mm / p95: vis mm without the tips' apparent size (handposture.tip_size), κ its "
-             "calibrated scale (-: never calibrated); 1σ %: visible "
+             "κ: the calibrated scale of the tips' apparent size (handposture.tip_size; -: never "
+             "calibrated); 1σ %: visible "
              "tips within their stated along-sight sigma (honest: 50-80 %)",
 ]
     rows = format_rows(results, cols, 20)
     rows[0] = f"{'sequence':<20}" + rows[0][20:]
-    return "\n".join(lines + rows)
+    return "\n".join(lines + rows + [""] + table_rows(results))
+
+
+def plot(results: dict, path: str | Path) -> Path:
+    """The fingertip ablation's distributions (:func:`servo.bench.tip_ablation.plot`)."""
+    return plot_ablation(results, path)
