@@ -145,6 +145,20 @@ class CueTracker:
             radius = np.where(np.isfinite(r), r, radius)
         return pred, radius
 
+    def _own_track(self, pred: np.ndarray) -> np.ndarray:
+        """(8, 2): for each tip seen in the last frame whose prediction ``pred`` lies farther from the
+        cue's own constant-velocity extrapolation than its window reaches, that extrapolation (NaN
+        elsewhere). The posture then did not follow the cue (out of reach): where the prediction's
+        window finds nothing, the tip is looked for on the image's own track (:meth:`_track_tips`;
+        `sample_large_wander`: a ring tip otherwise lost for good once its posture's prediction
+        stayed 85 px from where it came back)."""
+        own = self.last + self.velocity
+        half = np.array([self._half(i) for i in range(8)])
+        off = np.linalg.norm(np.nan_to_num(pred - own, nan=np.inf), axis=1)
+        use = (self.lost == 0) & np.all(np.isfinite(own), axis=1) & (off > half)
+        use[:3] = False  # the palm dots are tracked jointly, by their assignment
+        return np.where(use[:, None], own, np.nan)
+
     # ---------------- palm dots
     def _track_palm(self, image_bgr: np.ndarray, palm_pred: np.ndarray, radius: np.ndarray,
                     found: _FoundCues) -> None:
@@ -216,16 +230,20 @@ class CueTracker:
     def _track_tips(self, image_bgr: np.ndarray, pred: np.ndarray, radius: np.ndarray, full_frame: bool,
                     shared: tuple | None, found: _FoundCues) -> None:
         """Each tip searched in its window (:meth:`_tip_searches`), the windows' HSV converted once
-        when that is cheaper (:meth:`_tips_hsv`)."""
+        when that is cheaper (:meth:`_tips_hsv`); a tip not found there is looked for on its own
+        track when the posture did not follow it (:meth:`_own_track`)."""
         searches = self._tip_searches(pred, found.uv[:3], full_frame)
         if shared is None and len(searches) > 1:
             shared = self._tips_hsv(image_bgr, searches)
+        own = self._own_track(pred)
         for k in range(5):
             i = 3 + k
             blob = None
             if k in searches:
                 p, h = searches[k]
                 blob = self.detector.find_tip(image_bgr, k, p, radius[i], h, shared=shared)
+            if blob is None and all_finite(own[i]):
+                blob = self.detector.find_tip(image_bgr, k, own[i], self.radius[i], self._half(i))
             if blob is not None:
                 found.take(i, blob)
 

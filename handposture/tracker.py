@@ -31,7 +31,7 @@ from .model import FINGER_NAMES, HandModel
 from .occlusion import OcclusionModel
 from .palm_pose import choose_solution, palm_pose_solutions
 from .palm_search import SWITCH_MARGIN, PalmHypothesis, PalmSearch
-from .posture import HandPosture, WristPose
+from .posture import HandPosture, WristPose, rotation_angle_deg
 from .smoothing import PostureSmoother
 from .thumb import ThumbSolver, weighted_moments
 from .tip_size import SizeScale, apparent_radius_px, size_log_likelihood, sphere_gain
@@ -52,6 +52,11 @@ CONFIRM_FRAMES = 5
 
 #: Consecutive frames with seen tips out of reach after which the other hypotheses are re-checked.
 REACQUIRE_FRAMES = 3
+
+#: A hypothesis within this of the tracked wrist rotation (degrees) is the same pose: switching to
+#: it keeps the history (a reset there let a fast-turning face-on palm slide onto its mirror pose:
+#: `sample_dim_wave`, 65 degrees off within 9 frames).
+SAME_POSE_DEG = 5.0
 
 #: Least gap between the blobs of two tips for either one's fitted disk to be its apparent size (px).
 SIZE_CLEARANCE_PX = 3.0
@@ -190,6 +195,10 @@ class HandTracker:
                 switched = PalmHypothesis(0.0, other, cues.palm_uv_px, cues.radius_px[:3])
         if switched is None:
             return wrist, cues, q_pred
+        if rotation_angle_deg(switched.pose.rotation, wrist.rotation) < SAME_POSE_DEG:
+            # The same pose, refined apart: a correction, not a new hypothesis; the history (and
+            # with it the prediction that picks the P3P branch on the next frames) is kept.
+            return switched.pose, self._adopt(cues, switched), q_pred
         self.smoother.reset()
         self.since_acquired = 0
         self.search.reset()

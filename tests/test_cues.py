@@ -137,3 +137,25 @@ def test_components_with_16_bit_labels_match_opencv_default():
     board = ((np.indices((400, 400)).sum(axis=0) % 2) * 255).astype(np.uint8)
     n, labels, _, _ = _components(board, 4)
     assert n == 80001 and labels.dtype == np.int32
+
+
+def test_a_tip_the_posture_does_not_follow_is_found_on_its_own_track(model, scene):
+    """A tip seen in the last frame whose caller's prediction is far off (a posture that could not
+    reach its cue) is still found where the cue's own track puts it, when the prediction's window
+    holds nothing; where that window holds the tip, the prediction is what is used."""
+    from handposture.cues import CuePrediction
+
+    img, tips, palm = scene
+    tracker = CueTracker(model, (640, 480))
+    tracker.update(img)
+    far = np.full((8, 2), np.nan)
+    far[3 + 2] = tips[2] + [0.0, 90.0]          # the middle tip predicted 90 px below its cue
+    cues = tracker.update(img, CuePrediction(far))
+    assert cues.tip_seen[2]
+    assert np.linalg.norm(cues.tip_uv_px[2] - tips[2]) < 0.25
+    # Without the last frame's sighting there is no own track: the far window finds nothing.
+    fresh = CueTracker(model, (640, 480))
+    fresh.update(img)
+    fresh.lost[3 + 2] = 1
+    cues = fresh.update(img, CuePrediction(far))
+    assert not cues.tip_seen[2]

@@ -107,3 +107,31 @@ def test_demonstration_oblique_view_keeps_ok_rate(demonstrations):
         assert visible > 50
         assert ok / visible >= 0.97
         assert np.median(rot) < 2.0 and np.percentile(rot, 95) < 8.0
+
+
+@pytest.mark.needs_shared("data")
+def test_a_tip_back_from_behind_the_hand_is_found_again(shared_data_dir):
+    """sample_large_wander (the large hand): the ring tip hides from frame 27 and comes back at 64
+    while the occlusion model's posture puts it 50-85 px away; it used to stay unseen (the posture
+    could not reach the cue, so every window was placed at the posture), the visible tips 18.2 mm
+    off at the median. Looked for on its own image track it is found every frame it is seen."""
+    from handposture.accuracy import track_accuracy
+    from handposture.model import FINGER_NAMES
+
+    folder = shared_data_dir / "sample_large_wander"
+    camera = load_calibration(folder / "calibration.yaml")
+    model = load_hand_model(folder / "hand.toml")
+    truths = list(read_track(folder / "truth.jsonl"))
+    cap = cv2.VideoCapture(str(folder / "glove.mp4"))
+    tracker = HandTracker(model, camera)
+    outs, missed = [], 0
+    for i, tr in enumerate(truths):
+        ok, image = cap.read()
+        assert ok
+        outs.append(tracker.track(image, i, tr.time_s))
+        ring = FINGER_NAMES.index("ring")
+        if i >= 64 and (tr.visible or {}).get("ring", 0.0) >= 0.5:
+            missed += not np.all(np.isfinite(outs[-1].tip_cues_px[ring]))
+    assert missed <= 2
+    acc = track_accuracy(outs, truths)
+    assert acc["visible_tip_mm_median"] < 15.0 and acc["wrong_branch_longest_run"] <= 5
