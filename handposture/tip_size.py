@@ -42,6 +42,7 @@ from __future__ import annotations
 
 import math
 from collections import deque
+from collections.abc import Callable
 
 import numpy as np
 
@@ -63,6 +64,9 @@ CALIBRATION_MIN_SAMPLES = 20
 
 #: Silhouette points projected by :func:`sphere_gain`.
 SILHOUETTE_POINTS = 16
+
+#: Least gap between the blobs of two tips for either one's fitted disk to be its apparent size (px).
+CLEARANCE_PX = 3.0
 
 
 def sphere_gain(camera: PinholeCamera, ray_camera: np.ndarray, radius_m: float,
@@ -151,3 +155,65 @@ class SizeScale:
         if self._value is None:
             self._value = float(np.median(np.fromiter(self._ratios, float)))
         return self._value
+
+
+class TipSizeTerm:
+    """The apparent size as the tracker uses it: which tips are measured, the size's log-likelihood
+    along index..little's families and at the thumb's candidates, and the online scale
+    (:class:`SizeScale`, kept across losses of the hand: it belongs to the camera and the glove)."""
+
+    def __init__(self, camera: PinholeCamera, tip_radius_m: float):
+        self.camera = camera
+        self.radius_m = float(tip_radius_m)
+        self.scale = SizeScale()
+
+    def inputs(self, cues, rays: np.ndarray, distance_m: float) -> tuple[np.ndarray, np.ndarray] | None:
+        """Each tip's measured radius (5,) and its line of sight's gain ``g`` (5,) (at ``distance_m``,
+        the wrist's: ``g`` barely depends on it), NaN where not measured; None when the cues carry no
+        sizes. A tip whose blob comes within :data:`CLEARANCE_PX` of another tip's (a pinch) may be
+        hidden in part by it: its outline there is the other sphere's, and it is not measured."""
+        edge = cues.edge_radius_px
+        if edge is None:
+            return None
+        measured = np.where(cues.tip_seen, np.asarray(edge[3:], float), np.nan)
+        uv, rad = cues.tip_uv_px, cues.radius_px[3:]
+        gap = np.linalg.norm(uv[:, None] - uv[None], axis=2) - rad[:, None] - rad[None] - CLEARANCE_PX
+        np.fill_diagonal(gap, np.inf)
+        measured = np.where(np.any(gap < 0, axis=1), np.nan, measured)
+        gain = np.full(5, np.nan)
+        for k in np.nonzero(np.isfinite(measured))[0]:
+            gain[k] = sphere_gain(self.camera, rays[k], self.radius_m, distance_m)
+        return measured, gain
+
+    def family_scores(self, lam: np.ndarray, sizes, seen: np.ndarray, score: np.ndarray,
+                      margin: np.ndarray) -> np.ndarray | None:
+        """``log L`` (4, K) of index..little's candidate distances ``lam`` (None when no tip is
+        measured or the scale is not yet calibrated; unreachable candidates, ``margin < 0``, get the
+        row's least, so none gains on a reachable one by its size); then each measured tip adds the
+        scale sample at the candidate ``score`` (the fit's score without the size) chooses."""
+        if sizes is None:
+            return None
+        measured, gain = sizes
+        rows = np.nonzero(seen & np.isfinite(measured))[0]
+        if rows.size == 0:
+            return None
+        scale = self.scale.value
+        out = np.zeros(lam.shape) if scale is not None else None
+        ratios = []
+        for i in rows:
+            predicted = apparent_radius_px(gain[i], lam[i], self.radius_m)
+            if out is not None:
+                ll = size_log_likelihood(float(measured[i]), predicted, scale)
+                out[i] = np.where(margin[i] >= 0, ll, ll.min())
+            ratios.append(float(measured[i]) / float(predicted[int(np.argmax(score[i]))]))
+        for ratio in ratios:  # after this frame's terms: no tip calibrates its own
+            self.scale.add(ratio)
+        return out
+
+    def point_loglik(self, measured_px: float, gain: float) -> Callable[[np.ndarray], np.ndarray] | None:
+        """``distances (S,) -> log L (S,)`` for one tip, or None when it is not measured or the scale
+        not yet calibrated."""
+        scale = self.scale.value
+        if scale is None or not (math.isfinite(measured_px) and math.isfinite(gain)):
+            return None
+        return lambda d: size_log_likelihood(measured_px, apparent_radius_px(gain, d, self.radius_m), scale)

@@ -34,7 +34,7 @@ from .palm_search import SWITCH_MARGIN, PalmHypothesis, PalmSearch
 from .posture import HandPosture, WristPose, rotation_angle_deg
 from .smoothing import PostureSmoother
 from .thumb import ThumbSolver, weighted_moments
-from .tip_size import SizeScale, apparent_radius_px, size_log_likelihood, sphere_gain
+from .tip_size import TipSizeTerm
 from .track import TrackFrame
 
 #: Frames without the palm after which the history is dropped.
@@ -57,9 +57,6 @@ REACQUIRE_FRAMES = 3
 #: it keeps the history (a reset there let a fast-turning face-on palm slide onto its mirror pose:
 #: `sample_dim_wave`, 65 degrees off within 9 frames).
 SAME_POSE_DEG = 5.0
-
-#: Least gap between the blobs of two tips for either one's fitted disk to be its apparent size (px).
-SIZE_CLEARANCE_PX = 3.0
 
 #: Standard deviation of a tip cue's centre (pixels), and of a tip that was not seen (m), for the
 #: uncertainty each tracked tip carries (TrackFrame.tip_sigma_m).
@@ -110,9 +107,14 @@ class HandTracker:
                        if finger_filter else None)
         self._pending_colors: tuple | None = None  # a confident frame's colour update, deferred
         self.tip_size = bool(tip_size)
-        #: The apparent-size scale of this camera and glove, kept across losses of the hand.
-        self.size_scale = SizeScale()
+        #: The tips' apparent size and its scale, kept across losses of the hand.
+        self.size = TipSizeTerm(camera, model.tip_radius_m)
         self.reset()
+
+    @property
+    def size_scale(self):
+        """The online scale of the tips' apparent size (:class:`handposture.tip_size.SizeScale`)."""
+        return self.size.scale
 
     def reset(self) -> None:
         self.settle()
@@ -218,7 +220,7 @@ class HandTracker:
         fingers whose attachment direction was seen (``directions`` (4,), NaN where not), the
         agreement of each candidate's image direction from tip to distal joint with it
         (:mod:`handposture.finger_direction`), and for the tips seen whole (``sizes``: measured
-        radius and line-of-sight gain (4,) each, :meth:`_size_inputs`) the agreement of each
+        radius and line-of-sight gain (4,) each, :meth:`TipSizeTerm.inputs`) the agreement of each
         candidate's distance with the tip's apparent size (:mod:`handposture.tip_size`, once its
         scale is calibrated; each such tip adds a calibration sample at the family's mean without the
         size term); or by the filter over the families in time
@@ -241,7 +243,7 @@ class HandTracker:
             score = self.family.update(cand, margin, seen)
         else:
             score = self.fingers.rule_score(grid, cand, margin, q_pred)
-        size_ll = self._size_scores(lam, sizes, seen, score + loglik, margin)
+        size_ll = self.size.family_scores(lam, sizes, seen, score + loglik, margin)
         if size_ll is not None:
             loglik = loglik + size_ll
         mean, sigma = np.array([weighted_moments(lam[i], seen[i] & (margin[i] >= 0), loglik[i])
@@ -270,68 +272,18 @@ class HandTracker:
         d = uv[:, 0] - uv[:, 1]
         return direction_log_likelihood(np.arctan2(d[:, 1], d[:, 0]), direction)
 
-    def _size_inputs(self, cues: CueSet, rays: np.ndarray,
-                     t: np.ndarray) -> tuple[np.ndarray, np.ndarray] | None:
-        """Each tip's measured apparent radius (5,) and its line of sight's gain ``g`` (5,)
-        (:func:`handposture.tip_size.sphere_gain`, at the wrist's distance: ``g`` barely depends on
-        it); NaN where not measured. None when the tracker does not use the size."""
-        edge = cues.edge_radius_px
-        if not self.tip_size or edge is None:
-            return None
-        measured = np.where(cues.tip_seen, np.asarray(edge[3:], float), np.nan)
-        # A tip touching another one (a pinch) may be hidden in part by it: its outline there is
-        # the other sphere's, not its own, and the fitted disk is not its size.
-        uv, rad = cues.tip_uv_px, cues.radius_px[3:]
-        gap = np.linalg.norm(uv[:, None] - uv[None], axis=2) - rad[:, None] - rad[None] - SIZE_CLEARANCE_PX
-        np.fill_diagonal(gap, np.inf)
-        measured = np.where(np.any(gap < 0, axis=1), np.nan, measured)
-        gain = np.full(5, np.nan)
-        distance = float(np.linalg.norm(t))
-        for k in np.nonzero(np.isfinite(measured))[0]:
-            gain[k] = sphere_gain(self.camera, rays[k], self.model.tip_radius_m, distance)
-        return measured, gain
-
-    def _size_scores(self, lam: np.ndarray, sizes, seen: np.ndarray, score: np.ndarray,
-                     margin: np.ndarray) -> np.ndarray | None:
-        """``log L`` (4, K) of index..little's candidate distances ``lam`` under their tips' apparent
-        sizes (None when none is measured or the scale is not yet calibrated; the unreachable
-        candidates, ``margin < 0``, get the row's least); then each measured tip calibrates the scale
-        at the candidate ``score`` (the fit's score without the size) chooses."""
-        if sizes is None:
-            return None
-        measured, gain = sizes
-        rows = np.nonzero(seen & np.isfinite(measured))[0]
-        if rows.size == 0:
-            return None
-        radius_m, scale = self.model.tip_radius_m, self.size_scale.value
-        out = np.zeros(lam.shape) if scale is not None else None
-        ratios = []
-        for i in rows:
-            predicted = apparent_radius_px(gain[i], lam[i], radius_m)
-            if out is not None:
-                ll = size_log_likelihood(float(measured[i]), predicted, scale)
-                # No unreachable candidate may gain on a reachable one by its size.
-                out[i] = np.where(margin[i] >= 0, ll, ll.min())
-            ratios.append(float(measured[i]) / float(predicted[int(np.argmax(score[i]))]))
-        for ratio in ratios:  # after this frame's terms: no tip calibrates its own
-            self.size_scale.add(ratio)
-        return out
-
     def _thumb_score(self, R: np.ndarray, t: np.ndarray, direction: float, measured: float, gain: float):
         """The thumb's candidate score ``q (S, 3) -> log L (S,)``: its attachment direction's and its
         apparent size's terms where each is known; None when neither is."""
-        scale = self.size_scale.value
-        use_size = scale is not None and math.isfinite(measured) and math.isfinite(gain)
-        if not math.isfinite(direction) and not use_size:
+        size = self.size.point_loglik(measured, gain) if self.tip_size else None
+        if not math.isfinite(direction) and size is None:
             return None
         thumb = self.model.fingers[0]
 
         def score(q: np.ndarray) -> np.ndarray:
             out = self._direction_loglik(0, q, R, t, direction) if math.isfinite(direction) else 0.0
-            if use_size:
-                tips = finger_points_hand(thumb, q)[:, 3] @ R.T + t
-                predicted = apparent_radius_px(gain, np.linalg.norm(tips, axis=1), self.model.tip_radius_m)
-                out = out + size_log_likelihood(measured, predicted, scale)
+            if size is not None:
+                out = out + size(np.linalg.norm(finger_points_hand(thumb, q)[:, 3] @ R.T + t, axis=1))
             return np.asarray(out, float) * np.ones(len(q))
         return score
 
@@ -429,7 +381,7 @@ class HandTracker:
         seen = cues.tip_seen
         rays = self.search.tip_rays(cues)
         directions = self._attachment_directions(image_bgr, cues, cue_pred) if self.directions else None
-        sizes = self._size_inputs(cues, rays, t)
+        sizes = self.size.inputs(cues, rays, float(np.linalg.norm(t))) if self.tip_size else None
         fit, mean, along = self._fit_fingers(R, t, rays[1:], seen[1:], None if q_pred is None else q_pred[1:],
                                              directions,
                                              None if sizes is None else (sizes[0][1:], sizes[1][1:]))
