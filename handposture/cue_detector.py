@@ -160,10 +160,9 @@ class CueDetector:
         outline allows a fit and the blob covers less than :data:`WHOLE_DISK_FRACTION` of that disk
         (a partly hidden tip, whose centroid is pulled away from the centre); when it covers
         :data:`SIZE_DISK_FRACTION` to :data:`SIZE_DISK_MAX_FRACTION` of it, the disk's radius is the
-        blob's ``edge_radius_px``. A partly
-        hidden tip
-        without such an arc (seen against the dark hand) is centred on the disk of the predicted
-        radius ``predicted_radius_px`` that its outline's arcs fit (:data:`PARTIAL_DISK_FRACTION`).
+        blob's ``edge_radius_px``. A partly hidden tip without such an arc (seen against the dark
+        hand) is centred on the disk of the predicted radius ``predicted_radius_px`` that its
+        outline's arcs fit (:data:`PARTIAL_DISK_FRACTION`).
         The mask is a per-pixel test: it is made for the patch around the blob only, not the whole
         window."""
         r = math.sqrt(blob.area / math.pi)

@@ -27,8 +27,8 @@ another renderer by 20 %). So the model is
     r_{meas} = \\kappa\\, r(D) + \\varepsilon,
 
 with the scale ``kappa`` calibrated online (:class:`SizeScale`): the median of
-``r_meas / r(D_bar)`` over the recent tips, ``D_bar`` each tip's distance from the other evidence (its
-family's posterior mean without the size term), so that no frame calibrates on itself. Along a family
+``r_meas / r(D_hat)`` over the recent tips, ``D_hat`` each tip's distance as the tracker chooses it
+without the size term, so that no tip calibrates on its own size. Along a family
 the size gives the log-likelihood (Student-t, ``nu`` :data:`NU`, scale ``sigma = s kappa r(D)``, ``s``
 :data:`SIGMA_REL`; heavy-tailed for a blurred or partly hidden tip the fit took as whole):
 

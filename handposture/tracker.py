@@ -222,8 +222,8 @@ class HandTracker:
         (:mod:`handposture.finger_direction`), and for the tips seen whole (``sizes``: measured
         radius and line-of-sight gain (4,) each, :meth:`TipSizeTerm.inputs`) the agreement of each
         candidate's distance with the tip's apparent size (:mod:`handposture.tip_size`, once its
-        scale is calibrated; each such tip adds a calibration sample at the family's mean without the
-        size term); or by the filter over the families in time
+        scale is calibrated; each such tip adds a calibration sample at the candidate the score
+        without the size chooses); or by the filter over the families in time
         (:mod:`handposture.finger_filter`), restarted after an acquisition or a switch. The spread is
         over the reachable candidates of the family, weighted by the direction's likelihood where it
         was seen (the rule is a choice, not a likelihood: it does not narrow it).
@@ -237,20 +237,18 @@ class HandTracker:
             grid = self.fingers.family_grid(origin, dirs, None if q_pred is None else q_pred[:, 0])
         cand, margin, lam = self.fingers.evaluate(origin, dirs, grid)
         loglik = self._direction_scores(R, t, cand, directions, seen) if observed else np.zeros(lam.shape)
-        if self.family is not None:
+        if self.family is not None:  # its states are the fixed grid, fit_scored's default
             if q_pred is None:
                 self.family.reset()
-            score = self.family.update(cand, margin, seen)
+            score, fit_grid = self.family.update(cand, margin, seen), None
         else:
-            score = self.fingers.rule_score(grid, cand, margin, q_pred)
+            score, fit_grid = self.fingers.rule_score(grid, cand, margin, q_pred), grid
         size_ll = self.size.family_scores(lam, sizes, seen, score + loglik, margin)
         if size_ll is not None:
             loglik = loglik + size_ll
         mean, sigma = np.array([weighted_moments(lam[i], seen[i] & (margin[i] >= 0), loglik[i])
                                 for i in range(4)]).T
-        if self.family is not None:
-            return self.fingers.fit_scored(R, t, rays, seen, score + loglik, q_pred), mean, sigma
-        return self.fingers.fit_scored(R, t, rays, seen, score + loglik, q_pred, grid), mean, sigma
+        return self.fingers.fit_scored(R, t, rays, seen, score + loglik, q_pred, fit_grid), mean, sigma
 
     def _direction_scores(self, R: np.ndarray, t: np.ndarray, cand: np.ndarray,
                           directions: np.ndarray, seen: np.ndarray) -> np.ndarray:

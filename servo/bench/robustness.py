@@ -171,7 +171,7 @@ def plot(results: dict, path: str | Path) -> Path:
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    from handposture.atomic import atomic_path
+    from .runner import save_png
 
     nominal_level = {"exposure": 1.0, "gamma": 1.0, "cast": 0.0, "noise": 0.0, "blur": 0.0, "mjpeg": 100,
                      "k1": 0.0, "focal": 800.0, "hand_scale": 1.0}
@@ -195,7 +195,4 @@ def plot(results: dict, path: str | Path) -> Path:
     axes[0, 0].set_ylim(0, 105)
     fig.suptitle("tracker robustness (project renderer, one degradation at a time)")
     fig.tight_layout()
-    with atomic_path(path) as tmp:
-        fig.savefig(tmp, format="png", dpi=90)
-    plt.close(fig)
-    return Path(path)
+    return save_png(fig, path, dpi=90)

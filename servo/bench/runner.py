@@ -75,6 +75,21 @@ def write_json(results: dict, path: str) -> None:
         json.dump(results, handle, indent=1)
 
 
+def save_png(fig, path, dpi: int):
+    """Write the matplotlib figure ``fig`` to ``path`` as PNG, atomically, close it and return the
+    path (every section's ``plot``)."""
+    from pathlib import Path
+
+    import matplotlib.pyplot as plt
+
+    from handposture.atomic import atomic_path
+
+    with atomic_path(path) as tmp:
+        fig.savefig(tmp, format="png", dpi=dpi)
+    plt.close(fig)
+    return Path(path)
+
+
 def write_plots(results: dict, folder: str) -> list:
     """Each section's plot (a section module with a ``plot(results, path)``) as ``bench-SECTION.png``
     in ``folder``; returns the paths written."""

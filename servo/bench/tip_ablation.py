@@ -79,7 +79,7 @@ def plot(results: dict, path: str | Path) -> Path:
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    from handposture.atomic import atomic_path
+    from .runner import save_png
 
     groups = {"project renderer": [r for s, r in results.items() if not s.startswith("sample_")],
               "shared samples (another renderer)": [r for s, r in results.items() if s.startswith("sample_")]}
@@ -102,7 +102,4 @@ def plot(results: dict, path: str | Path) -> Path:
     axes[0].set_ylabel("% of visible tips within")
     fig.suptitle("fingertip ablation: the paper's rule and each addition")
     fig.tight_layout()
-    with atomic_path(path) as tmp:
-        fig.savefig(tmp, format="png", dpi=110)
-    plt.close(fig)
-    return Path(path)
+    return save_png(fig, path, dpi=110)
