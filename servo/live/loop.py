@@ -3,8 +3,9 @@
 Threads:
 
 * the **capture thread** (:class:`servo.live.source.LatestFrame`) keeps only the newest frame;
-* the **main thread** (:func:`run_live`) takes each newest frame, tracks it
-  (:class:`handposture.tracker.HandTracker`), updates the causal desired grasp
+* the **main thread** (:func:`run_live`) takes each newest frame, has it tracked
+  (:class:`handposture.tracker.HandTracker`, by default in a worker process:
+  :mod:`servo.live.tracker_process`), updates the causal desired grasp
   (:class:`servo.live.causal_desired.CausalDesiredGrasp`) and hands the new desired state to the
   control thread; before the first one it moves the arm to the inverse kinematics of the first
   desired pose (:meth:`RobotInterface.move_to`) and starts the control thread;
@@ -43,6 +44,7 @@ from .control import ControlThread, Mailbox
 from .metrics import live_measures
 from .robot_interface import RobotInterface
 from .source import LatestFrame
+from .tracker_process import TrackerProcess, TrackerProcessError
 
 #: Python's thread switch interval during a live run, seconds (the default is 5 ms).
 SWITCH_INTERVAL_S = 2e-4
@@ -72,6 +74,9 @@ class LiveConfig:
         The loop ends after this long (bounds the logs' memory: about 1 kB per control step).
     tracker_delay_s:
         Artificial delay added to each tracked frame (to test a slow tracker).
+    tracker_process:
+        Track in a worker process (:class:`~servo.live.tracker_process.TrackerProcess`), off the
+        control thread's interpreter (the tracker must be picklable).
     """
 
     control_rate_hz: float = 100.0
@@ -80,6 +85,7 @@ class LiveConfig:
     source_timeout_s: float = 3.0
     max_duration_s: float = 3600.0
     tracker_delay_s: float = 0.0
+    tracker_process: bool = True
 
     def __post_init__(self):
         check_fields(self, ("control_rate_hz", "horizon_s", "hold_after_s", "source_timeout_s",
@@ -221,16 +227,22 @@ def run_live(capture: LatestFrame, tracker, estimator: CausalDesiredGrasp, contr
     old_interval, old_threads = sys.getswitchinterval(), cv2.getNumThreads()
     sys.setswitchinterval(SWITCH_INTERVAL_S)
     cv2.setNumThreads(TRACKER_CV_THREADS)
-    interrupted = False
+    interrupted, worker = False, None
     try:
+        if cfg.tracker_process:
+            run.tracker = worker = TrackerProcess(tracker)
         capture.start()
         reason = run.loop()
     except KeyboardInterrupt:
         interrupted, reason = True, "interrupted"
+    except TrackerProcessError as exc:
+        reason = str(exc)
     finally:
         run.control.stop()
         robot.stop()
         capture.stop()
+        if worker is not None:
+            worker.close()
         sys.setswitchinterval(old_interval)
         cv2.setNumThreads(old_threads)
     log = step_log_to_simulation_log(run.control, capture.start_time_s) if len(run.control.log) else None
