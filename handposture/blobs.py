@@ -148,27 +148,44 @@ def find_blobs(mask: np.ndarray, offset: tuple[int, int], predicted: np.ndarray 
     ring_floor:
         Least ring factor of a white blob; a blob kept only by it is ``weak``.
     """
+    white = white and hsv is not None
+    pieces, origin = mask_pieces(mask, offset, radius, frame_size, hsv if white else None, colors)
+    return score_pieces(pieces, origin, predicted, radius, window, frame_size, hsv if white else None,
+                        colors, max_blobs, ring_floor)
+
+
+def mask_pieces(mask: np.ndarray, offset: tuple[int, int], radius: float, frame_size: tuple[int, int],
+                hsv: np.ndarray | None = None, colors: CueColors | None = None
+                ) -> tuple[list[tuple], tuple[float, float]]:
+    """The candidate pieces ``(uv_local, area, w, h, ring box)`` of a window's ``mask`` and their
+    origin in the frame: its components, or with the window's ``hsv`` (palm dots) the dots they
+    hold (:func:`white_pieces`). They do not depend on the prediction or the ring floor, so one
+    mask's pieces serve every scoring of it (:func:`score_pieces`)."""
     # Label only the box around the mask's pixels (most of a window is empty).
     bx, by, bw, bh = cv2.boundingRect(mask)
     if bw == 0 or bh == 0:
-        return []
+        return [], (0.0, 0.0)
     n, labels, stats, centroids = components(mask[by:by + bh, bx:bx + bw], 8)
     if n <= 1:
-        return []
+        return [], (0.0, 0.0)
     origin = (float(offset[0] + bx), float(offset[1] + by))
-    white = white and hsv is not None
-    if white:
+    if hsv is not None:
         pieces = white_pieces(hsv[by:by + bh, bx:bx + bw], labels, stats, centroids, radius, colors,
                               frame_size)
         # Ring boxes back in the window's coordinates (the ring may reach past the mask's box).
-        pieces = [(c, a, w, h, (b[0] + bx, b[1] + by, b[2], b[3])) for c, a, w, h, b in pieces]
-    else:
-        st, ce = stats.tolist(), centroids.tolist()
-        pieces = [(ce[j], float(st[j][4]), st[j][2], st[j][3], None) for j in range(1, n)]
+        return [(c, a, w, h, (b[0] + bx, b[1] + by, b[2], b[3])) for c, a, w, h, b in pieces], origin
+    st, ce = stats.tolist(), centroids.tolist()
+    return [(ce[j], float(st[j][4]), st[j][2], st[j][3], None) for j in range(1, n)], origin
+
+
+def score_pieces(pieces: list[tuple], origin: tuple[float, float], predicted: np.ndarray | None,
+                 radius: float, window: float, frame_size: tuple[int, int], hsv: np.ndarray | None,
+                 colors: CueColors | None, max_blobs: int, ring_floor: float) -> list[Blob]:
+    """The best ``max_blobs`` of :func:`mask_pieces`' ``pieces`` as blobs, best first (see
+    :func:`find_blobs` for the parameters)."""
     if not pieces:
         return []
-    return _scored(pieces, origin, predicted, radius, window, frame_size, hsv if white else None, colors,
-                   max_blobs, ring_floor)
+    return _scored(pieces, origin, predicted, radius, window, frame_size, hsv, colors, max_blobs, ring_floor)
 
 
 def _scored(pieces: list[tuple], origin: tuple[float, float], predicted: np.ndarray | None, radius: float,

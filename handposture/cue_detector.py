@@ -20,7 +20,16 @@ import math
 import cv2
 import numpy as np
 
-from .blobs import Blob, all_finite, find_blobs, range_mask, refine_white, white_mask
+from .blobs import (
+    Blob,
+    all_finite,
+    find_blobs,
+    mask_pieces,
+    range_mask,
+    refine_white,
+    score_pieces,
+    white_mask,
+)
 from .color_model import CueColors, cue_colors, tip_ranges
 from .model import HandModel
 from .tip_circle import blob_outline, unoccluded_circle
@@ -235,13 +244,14 @@ class CueDetector:
         # as weak candidates.
         weak = predicted is None if weak is None else weak
         floors = (0.0, WEAK_RING_SCORE) if weak else (0.0,)
-        masks: dict = {}  # a level's mask serves every floor
+        size = (self.width, self.height)
+        pieces: dict = {}  # a level's mask and its pieces serve every floor
         for floor, level in itertools.product(floors, WHITE_CONTRAST_LEVELS):
-            if level not in masks:
-                masks[level] = white_mask(hsv, self.colors, radius, level, self.width)
-            blobs = find_blobs(masks[level], origin, predicted, radius, win, (self.width, self.height),
-                               hsv=hsv, colors=self.colors, white=True, max_blobs=max(max_blobs, 8),
-                               ring_floor=floor)
+            if level not in pieces:
+                mask = white_mask(hsv, self.colors, radius, level, self.width)
+                pieces[level] = mask_pieces(mask, origin, radius, size, hsv, self.colors)
+            blobs = score_pieces(*pieces[level], predicted, radius, win, size, hsv, self.colors,
+                                 max(max_blobs, 8), floor)
             if len(blobs) >= wanted:
                 break
         return blobs
