@@ -86,10 +86,22 @@ def white_pieces(hsv: np.ndarray, labels: np.ndarray, stats: np.ndarray, centroi
 
 def _distinct_cores(vals: np.ndarray, seed_v: float, peak: float, area: int) -> np.ndarray | None:
     """Centroids (n, 2) of the first set of comparable, distinct bright cores of a component at a
-    rising threshold (see :func:`white_pieces`), or None when it does not break up."""
+    rising threshold (see :func:`white_pieces`), or None when it does not break up.
+
+    The masks ``vals > thr`` shrink as the threshold rises (``peak >= seed_v``), so a mask of no
+    more pixels than the last one is that mask again (it did not break up), and one of fewer than
+    six pixels cannot hold two cores of three pixels, nor can any mask after it: neither is
+    labelled."""
+    previous = -1
     for frac in (0.25, 0.45, 0.6, 0.7, 0.8, 0.87):
         thr = seed_v + frac * (peak - seed_v)
         m = (vals > thr).astype(np.uint8)
+        count = cv2.countNonZero(m)
+        if count < 6:
+            return None
+        if count == previous:
+            continue
+        previous = count
         nc, _, cs, cc = components(m, 4)
         if nc <= 2:
             continue
