@@ -84,8 +84,13 @@ def range_mask(hsv: np.ndarray, parts: tuple) -> np.ndarray:
     return mask
 
 
+def white_seeds(hsv: np.ndarray, colors: CueColors) -> np.ndarray:
+    """The window's unsaturated pixels bright for this scene (``S <= S_max``, ``V >= V_seed``)."""
+    return cv2.inRange(hsv, (0, 0, colors.white_seed_value), (180, colors.white_max_saturation, 255))
+
+
 def white_mask(hsv: np.ndarray, colors: CueColors, radius: float, level: float | None,
-               frame_width: int) -> np.ndarray:
+               frame_width: int, seeds: np.ndarray | None = None) -> np.ndarray:
     """Palm-dot seed pixels of a window: unsaturated and bright for this scene or, with a
     ``level``, also bright spots on their surround (white top-hat, see
     :mod:`handposture.color_model`) at least ``level`` times as bright as the brightest of them.
@@ -97,9 +102,12 @@ def white_mask(hsv: np.ndarray, colors: CueColors, radius: float, level: float |
     A bright gap of background between dark fingers is such a spot too; ``level`` (tried from
     high to low by :meth:`~handposture.cue_detector.CueDetector.find_whites`) keeps it apart from
     the dots, which are brighter.
+
+    ``seeds``: :func:`white_seeds` of ``hsv`` when the caller has it (one per window for every
+    level); it is not modified.
     """
     c = colors
-    mask = cv2.inRange(hsv, (0, 0, c.white_seed_value), (180, c.white_max_saturation, 255))
+    mask = white_seeds(hsv, c) if seeds is None else seeds
     if level is None:
         return mask
     side = 2.5 * radius if math.isfinite(radius) and radius > 0 else 0.04 * frame_width
@@ -171,7 +179,7 @@ def mask_pieces(mask: np.ndarray, offset: tuple[int, int], radius: float, frame_
     origin = (float(offset[0] + bx), float(offset[1] + by))
     if hsv is not None:
         pieces = white_pieces(hsv[by:by + bh, bx:bx + bw], labels, stats, centroids, radius, colors,
-                              frame_size)
+                              frame_size, least_area(radius))
         # Ring boxes back in the window's coordinates (the ring may reach past the mask's box).
         return [(c, a, w, h, (b[0] + bx, b[1] + by, b[2], b[3])) for c, a, w, h, b in pieces], origin
     st, ce = stats.tolist(), centroids.tolist()
@@ -195,7 +203,7 @@ def _scored(pieces: list[tuple], origin: tuple[float, float], predicted: np.ndar
     # A handful of blobs per window: scored on plain floats (see the module docstring).
     ox, oy = origin
     sized = math.isfinite(radius) and radius > 0
-    min_area = max(3.0, 0.06 * math.pi * radius * radius) if sized else 3.0
+    min_area = least_area(radius)
     preds = None
     if predicted is not None and all_finite(predicted):
         preds = np.asarray(predicted, float).reshape(-1, 2).tolist()
@@ -240,6 +248,15 @@ def _scored(pieces: list[tuple], origin: tuple[float, float], predicted: np.ndar
             out.append((score, u, v, area, weak))
     out.sort(key=lambda b: -b[0])
     return [Blob(np.array([u, v]), area, score, weak) for score, u, v, area, weak in out[:max_blobs]]
+
+
+def least_area(radius: float) -> float:
+    """The fewest pixels a blob of expected radius ``radius`` needs to score at all: 6 % of the disk
+    ``pi r^2`` but at least 3; without an expected size (NaN) 12, under which :func:`score_pieces`'
+    area score is 0."""
+    if math.isfinite(radius) and radius > 0:
+        return max(3.0, 0.06 * math.pi * radius * radius)
+    return 12.0
 
 
 def ring_darkness(hsv: np.ndarray, box: tuple[int, int, int, int], colors: CueColors) -> float:

@@ -29,6 +29,7 @@ from .blobs import (
     refine_white,
     score_pieces,
     white_mask,
+    white_seeds,
 )
 from .color_model import CueColors, cue_colors, tip_ranges
 from .model import HandModel
@@ -246,9 +247,10 @@ class CueDetector:
         floors = (0.0, WEAK_RING_SCORE) if weak else (0.0,)
         size = (self.width, self.height)
         pieces: dict = {}  # a level's mask and its pieces serve every floor
+        seeds = white_seeds(hsv, self.colors)  # and the seed pixels every level
         for floor, level in itertools.product(floors, WHITE_CONTRAST_LEVELS):
             if level not in pieces:
-                mask = white_mask(hsv, self.colors, radius, level, self.width)
+                mask = white_mask(hsv, self.colors, radius, level, self.width, seeds)
                 pieces[level] = mask_pieces(mask, origin, radius, size, hsv, self.colors)
             blobs = score_pieces(*pieces[level], predicted, radius, win, size, hsv, self.colors,
                                  max(max_blobs, 8), floor)

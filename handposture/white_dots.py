@@ -34,7 +34,8 @@ def components(mask: np.ndarray, connectivity: int):
 
 
 def white_pieces(hsv: np.ndarray, labels: np.ndarray, stats: np.ndarray, centroids: np.ndarray,
-                 radius: float, colors: CueColors, frame_size: tuple[int, int]) -> list[tuple]:
+                 radius: float, colors: CueColors, frame_size: tuple[int, int],
+                 least_area: float = 3.0) -> list[tuple]:
     """White components, each split into the dots it holds: ``(uv_local, area, w, h, box)``.
 
     Seen obliquely, two palm dots can touch in the image and make one component. Such a
@@ -45,12 +46,16 @@ def white_pieces(hsv: np.ndarray, labels: np.ndarray, stats: np.ndarray, centroi
     area ``A``); the component's pixels are then shared among the cores by nearest core
     (Voronoi), so each dot gets its own centroid. ``box`` is the whole component's box (the
     dark ring a dot sits in surrounds the touching pair, not each dot).
+
+    Components under ``least_area`` pixels (at least 3) are dropped before the loop: a whole-frame
+    search finds hundreds of specks, and a component too small to be split is returned whole, so the
+    caller passes the least area its scoring keeps (:func:`handposture.blobs.least_area`).
     """
     out = []
     expected = np.pi * radius * radius if np.isfinite(radius) and radius > 0 else None
-    # Specks under 3 pixels are dropped before the loop (a whole-frame search finds hundreds).
-    for j in (np.flatnonzero(stats[1:, cv2.CC_STAT_AREA] >= 3) + 1).tolist():
-        x, y, w, h, area = stats[j, :5].tolist()
+    st = stats.tolist()
+    for j in (np.flatnonzero(stats[1:, cv2.CC_STAT_AREA] >= max(least_area, 3.0)) + 1).tolist():
+        x, y, w, h, area = st[j][:5]
         box = (x, y, w, h)
         if area < 16 or (expected is not None and area < 1.5 * expected):
             out.append((centroids[j], float(area), w, h, box))
