@@ -33,12 +33,19 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import NamedTuple
 
 import cv2
 import numpy as np
 
 from .color_model import CueColors
-from .white_dots import arc_dots, bright_cores, components, white_pieces  # noqa: F401 (re-exported)
+from .white_dots import (  # noqa: F401 (re-exported)
+    arc_dots,
+    bright_cores,
+    components,
+    unchanged_pieces,
+    white_pieces,
+)
 
 #: Blobs scoring below this are rejected.
 MIN_SCORE = 0.15
@@ -157,33 +164,67 @@ def find_blobs(mask: np.ndarray, offset: tuple[int, int], predicted: np.ndarray 
         Least ring factor of a white blob; a blob kept only by it is ``weak``.
     """
     white = white and hsv is not None
-    pieces, origin = mask_pieces(mask, offset, radius, frame_size, hsv if white else None, colors)
-    return score_pieces(pieces, origin, predicted, radius, window, frame_size, hsv if white else None,
-                        colors, max_blobs, ring_floor)
+    found = mask_pieces(mask, offset, radius, frame_size, hsv if white else None, colors)
+    return score_pieces(found.pieces, found.origin, predicted, radius, window, frame_size,
+                        hsv if white else None, colors, max_blobs, ring_floor)
+
+
+class WhiteSplit(NamedTuple):
+    """What a white mask's split leaves for a larger mask of the same window (:func:`mask_pieces`):
+    the mask, the top-left corner ``(bx, by)`` of its labelled box, the labels, the component areas
+    and :func:`white_pieces` by label."""
+
+    mask: np.ndarray
+    corner: tuple[int, int]
+    labels: np.ndarray
+    areas: list
+    by_label: dict[int, list[tuple]]
+
+
+class MaskPieces(NamedTuple):
+    """A mask's candidate pieces ``(uv_local, area, w, h, ring box)``, their origin in the frame and,
+    for a white mask, its :class:`WhiteSplit` (else None)."""
+
+    pieces: list[tuple]
+    origin: tuple[float, float]
+    split: WhiteSplit | None = None
 
 
 def mask_pieces(mask: np.ndarray, offset: tuple[int, int], radius: float, frame_size: tuple[int, int],
-                hsv: np.ndarray | None = None, colors: CueColors | None = None
-                ) -> tuple[list[tuple], tuple[float, float]]:
-    """The candidate pieces ``(uv_local, area, w, h, ring box)`` of a window's ``mask`` and their
-    origin in the frame: its components, or with the window's ``hsv`` (palm dots) the dots they
-    hold (:func:`white_pieces`). They do not depend on the prediction or the ring floor, so one
-    mask's pieces serve every scoring of it (:func:`score_pieces`)."""
+                hsv: np.ndarray | None = None, colors: CueColors | None = None,
+                sub: MaskPieces | None = None) -> MaskPieces:
+    """The candidate pieces of a window's ``mask`` (:class:`MaskPieces`): its components, or with
+    the window's ``hsv`` (palm dots) the dots they hold (:func:`white_pieces`). They do not depend
+    on the prediction or the ring floor, so one mask's pieces serve every scoring of it
+    (:func:`score_pieces`).
+
+    ``sub``: the pieces of a white mask of the same window, radius and colours; the components the
+    two masks share are not split again (:func:`unchanged_pieces`) when both are labelled in boxes
+    with the same top-left corner (their centroids then have the same coordinates)."""
     # Label only the box around the mask's pixels (most of a window is empty).
     bx, by, bw, bh = cv2.boundingRect(mask)
     if bw == 0 or bh == 0:
-        return [], (0.0, 0.0)
-    n, labels, stats, centroids = components(mask[by:by + bh, bx:bx + bw], 8)
+        return MaskPieces([], (0.0, 0.0))
+    box = mask[by:by + bh, bx:bx + bw]
+    n, labels, stats, centroids = components(box, 8)
     if n <= 1:
-        return [], (0.0, 0.0)
+        return MaskPieces([], (0.0, 0.0))
     origin = (float(offset[0] + bx), float(offset[1] + by))
-    if hsv is not None:
-        pieces = white_pieces(hsv[by:by + bh, bx:bx + bw], labels, stats, centroids, radius, colors,
-                              frame_size, least_area(radius))
-        # Ring boxes back in the window's coordinates (the ring may reach past the mask's box).
-        return [(c, a, w, h, (b[0] + bx, b[1] + by, b[2], b[3])) for c, a, w, h, b in pieces], origin
-    st, ce = stats.tolist(), centroids.tolist()
-    return [(ce[j], float(st[j][4]), st[j][2], st[j][3], None) for j in range(1, n)], origin
+    if hsv is None:
+        st, ce = stats.tolist(), centroids.tolist()
+        return MaskPieces([(ce[j], float(st[j][4]), st[j][2], st[j][3], None) for j in range(1, n)], origin)
+    known = None
+    if sub is not None and sub.split is not None and sub.split.corner == (bx, by):
+        s = sub.split
+        grown = (box != 0) & (s.mask[by:by + bh, bx:bx + bw] == 0)
+        known = unchanged_pieces(labels, stats, grown, s.labels, s.areas, s.by_label)
+    by_label = white_pieces(hsv[by:by + bh, bx:bx + bw], labels, stats, centroids, radius, colors,
+                            frame_size, least_area(radius), known)
+    # Ring boxes back in the window's coordinates (the ring may reach past the mask's box).
+    pieces = [(c, a, w, h, (b[0] + bx, b[1] + by, b[2], b[3]))
+              for found in by_label.values() for c, a, w, h, b in found]
+    split = WhiteSplit(mask, (bx, by), labels, stats[:, cv2.CC_STAT_AREA].tolist(), by_label)
+    return MaskPieces(pieces, origin, split)
 
 
 def score_pieces(pieces: list[tuple], origin: tuple[float, float], predicted: np.ndarray | None,

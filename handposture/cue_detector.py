@@ -248,11 +248,13 @@ class CueDetector:
         size = (self.width, self.height)
         pieces: dict = {}  # a level's mask and its pieces serve every floor
         seeds = white_seeds(hsv, self.colors)  # and the seed pixels every level
+        below = None  # the previous level's pieces: its mask is within the next one's
         for floor, level in itertools.product(floors, WHITE_CONTRAST_LEVELS):
             if level not in pieces:
                 mask = white_mask(hsv, self.colors, radius, level, self.width, seeds)
-                pieces[level] = mask_pieces(mask, origin, radius, size, hsv, self.colors)
-            blobs = score_pieces(*pieces[level], predicted, radius, win, size, hsv, self.colors,
+                pieces[level] = below = mask_pieces(mask, origin, radius, size, hsv, self.colors, below)
+            found = pieces[level]
+            blobs = score_pieces(found.pieces, found.origin, predicted, radius, win, size, hsv, self.colors,
                                  max(max_blobs, 8), floor)
             if len(blobs) >= wanted:
                 break

@@ -34,9 +34,10 @@ def components(mask: np.ndarray, connectivity: int):
 
 
 def white_pieces(hsv: np.ndarray, labels: np.ndarray, stats: np.ndarray, centroids: np.ndarray,
-                 radius: float, colors: CueColors, frame_size: tuple[int, int],
-                 least_area: float = 3.0) -> list[tuple]:
-    """White components, each split into the dots it holds: ``(uv_local, area, w, h, box)``.
+                 radius: float, colors: CueColors, frame_size: tuple[int, int], least_area: float = 3.0,
+                 known: dict[int, list[tuple]] | None = None) -> dict[int, list[tuple]]:
+    """White components, each split into the dots it holds: by component label (in label order),
+    its pieces ``(uv_local, area, w, h, box)``.
 
     Seen obliquely, two palm dots can touch in the image and make one component. Such a
     component has more than one brightness maximum (each dot is a shaded sphere, brightest
@@ -50,43 +51,80 @@ def white_pieces(hsv: np.ndarray, labels: np.ndarray, stats: np.ndarray, centroi
     Components under ``least_area`` pixels (at least 3) are dropped before the loop: a whole-frame
     search finds hundreds of specks, and a component too small to be split is returned whole, so the
     caller passes the least area its scoring keeps (:func:`handposture.blobs.least_area`).
+    ``known``: the pieces of components split before, by label (:func:`unchanged_pieces`), used as
+    they are.
     """
-    out = []
     expected = np.pi * radius * radius if np.isfinite(radius) and radius > 0 else None
     st = stats.tolist()
+    out = {}
     for j in (np.flatnonzero(stats[1:, cv2.CC_STAT_AREA] >= max(least_area, 3.0)) + 1).tolist():
-        x, y, w, h, area = st[j][:5]
-        box = (x, y, w, h)
-        if area < 16 or (expected is not None and area < 1.5 * expected):
-            out.append((centroids[j], float(area), w, h, box))
-            continue
-        comp = labels[y:y + h, x:x + w] == j
-        val = hsv[y:y + h, x:x + w, 2]
-        vals = np.where(comp, val, 0)
-        peak = float(vals.max())
-        # Seeds found by contrast may be darker than the scene's seed level.
-        seed_v = min(colors.white_seed_value, float(val[comp].min()))
-        big = expected * 4.0 if expected is not None else 0.02 * frame_size[0] * frame_size[1]
-        if area > big:
-            # A bright background the dot touches: the dots its outline's arcs against the glove
-            # show (whatever their brightness), else the dot-sized cores brighter than the
-            # background (centroids of the brightest part; coarser than a whole dot's).
-            out.extend(arc_dots(comp, val, x, y, radius, expected, colors.dark_value)
-                       or bright_cores(vals, x, y, seed_v, peak, expected))
-            continue
-        cores = _distinct_cores(vals, seed_v, peak, area)
-        if cores is None:
-            cores = shape_cores(comp)
-        if cores is None:
-            # One dot merged with a bright background it touches (on the hand's silhouette): the
-            # dot its outline's arcs against the glove show, or its brighter core of a dot's
-            # size; else the whole component.
-            found = (arc_dots(comp, val, x, y, radius, expected, colors.dark_value)
-                     or bright_cores(vals, x, y, seed_v, peak, expected)) if expected else []
-            out.extend(found or [(centroids[j], float(area), w, h, box)])
-            continue
-        out.extend(_voronoi_pieces(comp, cores, x, y, box))
+        if known is not None and j in known:
+            out[j] = known[j]
+        else:
+            out[j] = _component_pieces(hsv, labels, j, st[j], centroids[j], radius, expected, colors,
+                                       frame_size)
     return out
+
+
+def _component_pieces(hsv: np.ndarray, labels: np.ndarray, j: int, stat: list, centroid: np.ndarray,
+                      radius: float, expected: float | None, colors: CueColors,
+                      frame_size: tuple[int, int]) -> list[tuple]:
+    """The pieces of component ``j`` (its ``stat`` row and ``centroid``; see :func:`white_pieces`)."""
+    x, y, w, h, area = stat[:5]
+    box = (x, y, w, h)
+    if area < 16 or (expected is not None and area < 1.5 * expected):
+        return [(centroid, float(area), w, h, box)]
+    comp = labels[y:y + h, x:x + w] == j
+    val = hsv[y:y + h, x:x + w, 2]
+    vals = np.where(comp, val, 0)
+    peak = float(vals.max())
+    # Seeds found by contrast may be darker than the scene's seed level.
+    seed_v = min(colors.white_seed_value, float(val[comp].min()))
+    big = expected * 4.0 if expected is not None else 0.02 * frame_size[0] * frame_size[1]
+    if area > big:
+        # A bright background the dot touches: the dots its outline's arcs against the glove
+        # show (whatever their brightness), else the dot-sized cores brighter than the
+        # background (centroids of the brightest part; coarser than a whole dot's).
+        return (arc_dots(comp, val, x, y, radius, expected, colors.dark_value)
+                or bright_cores(vals, x, y, seed_v, peak, expected))
+    cores = _distinct_cores(vals, seed_v, peak, area)
+    if cores is None:
+        cores = shape_cores(comp)
+    if cores is None:
+        # One dot merged with a bright background it touches (on the hand's silhouette): the
+        # dot its outline's arcs against the glove show, or its brighter core of a dot's
+        # size; else the whole component.
+        found = (arc_dots(comp, val, x, y, radius, expected, colors.dark_value)
+                 or bright_cores(vals, x, y, seed_v, peak, expected)) if expected else []
+        return found or [(centroid, float(area), w, h, box)]
+    return _voronoi_pieces(comp, cores, x, y, box)
+
+
+def unchanged_pieces(labels: np.ndarray, stats: np.ndarray, grown: np.ndarray, sub_labels: np.ndarray,
+                     sub_areas: list, sub_pieces: dict[int, list[tuple]]) -> dict[int, list[tuple]]:
+    """The :func:`white_pieces` of a sub-mask's components that are components of the mask too, by
+    the mask's label (those of 16 pixels or more: a smaller one is its own piece, at no cost).
+
+    ``labels``, ``stats``: the mask's labelling; ``grown``: (H, W) bool, its pixels outside the
+    sub-mask; ``sub_labels``, ``sub_areas``, ``sub_pieces``: the sub-mask's labelling (of a box with
+    the same top-left corner), its component areas and pieces. A component of the mask with no
+    pixel in ``grown`` lies in a component of the sub-mask (it is connected there); of the same area,
+    it is that component: the same pixels at the same coordinates, so the same stats, centroid and
+    pieces (the window's HSV, the radius and the colours being the same).
+    """
+    changed = set(np.unique(labels[grown]).tolist())
+    st = stats.tolist()
+    known = {}
+    for j in range(1, len(st)):
+        x, y, w, h, area = st[j][:5]
+        if j in changed or area < 16:  # a smaller component is a piece as it is, at no cost
+            continue
+        # A pixel of component j: in its box's top row.
+        col = int(np.argmax(labels[y, x:x + w] == j))
+        i = int(sub_labels[y, x + col])
+        if i in sub_pieces and sub_areas[i] == area:
+            known[j] = sub_pieces[i]
+    return known
 
 
 def _distinct_cores(vals: np.ndarray, seed_v: float, peak: float, area: int) -> np.ndarray | None:
