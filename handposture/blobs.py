@@ -231,16 +231,19 @@ def score_pieces(pieces: list[tuple], origin: tuple[float, float], predicted: np
                  radius: float, window: float, frame_size: tuple[int, int], hsv: np.ndarray | None,
                  colors: CueColors | None, max_blobs: int, ring_floor: float) -> list[Blob]:
     """The best ``max_blobs`` of :func:`mask_pieces`' ``pieces`` as blobs, best first (see
-    :func:`find_blobs` for the parameters)."""
+    :func:`find_blobs` for the parameters): :func:`best_blobs` of :func:`rate_pieces`."""
     if not pieces:
         return []
-    return _scored(pieces, origin, predicted, radius, window, frame_size, hsv, colors, max_blobs, ring_floor)
+    rated = rate_pieces(pieces, origin, predicted, radius, window, frame_size, hsv, colors)
+    return best_blobs(rated, max_blobs, ring_floor)
 
 
-def _scored(pieces: list[tuple], origin: tuple[float, float], predicted: np.ndarray | None, radius: float,
-            window: float, frame_size: tuple[int, int], hsv: np.ndarray | None, colors: CueColors | None,
-            max_blobs: int, ring_floor: float) -> list[Blob]:
-    """Score ``pieces`` ``(uv_local, area, w, h, ring box)`` (with their ring when ``hsv`` is given)."""
+def rate_pieces(pieces: list[tuple], origin: tuple[float, float], predicted: np.ndarray | None,
+                radius: float, window: float, frame_size: tuple[int, int], hsv: np.ndarray | None,
+                colors: CueColors | None) -> list[tuple]:
+    """The scores of ``pieces`` ``(uv_local, area, w, h, ring box)`` that do not depend on the ring
+    floor: ``(score, u, v, area, factor)`` of those scoring at least :data:`MIN_SCORE` before their
+    ring ``factor`` (with ``hsv``; else None), which only lowers a score (:func:`best_blobs`)."""
     # A handful of blobs per window: scored on plain floats (see the module docstring).
     ox, oy = origin
     sized = math.isfinite(radius) and radius > 0
@@ -251,9 +254,9 @@ def _scored(pieces: list[tuple], origin: tuple[float, float], predicted: np.ndar
     win = max(window, 1.0)
     near_scale = max(2.0 * radius, 3.0) if sized else 0.0
     big = 0.02 * frame_size[0] * frame_size[1]
+    rings: dict = {}  # the pieces of a split component share its ring box
     out = []
     for c, area, w, h, box in pieces:
-        weak = False
         if area < min_area:
             continue
         u, v = float(c[0]) + ox, float(c[1]) + oy
@@ -276,13 +279,29 @@ def _scored(pieces: list[tuple], origin: tuple[float, float], predicted: np.ndar
         else:
             s_dist = 1.0
         score = s_fill * s_area * (0.5 + 0.5 * s_dist)
-        if hsv is not None and score >= MIN_SCORE:
+        if score < MIN_SCORE:
+            continue
+        factor = None
+        if hsv is not None:
             # A dot on the hand's silhouette has background, not glove, around part of it: a
             # blob of the expected size right where the posture predicts a dot needs no ring.
-            # With a ``ring_floor`` such a dot stays a (weak) candidate: the acquisition's
-            # search over triples tells it from white spots of the background.
-            ring = ring_darkness(hsv, box, colors)
+            ring = rings.get(box)
+            if ring is None:
+                ring = rings[box] = ring_darkness(hsv, box, colors)
             factor = ring + (1.0 - ring) * s_near
+        out.append((score, u, v, area, factor))
+    return out
+
+
+def best_blobs(rated: list[tuple], max_blobs: int, ring_floor: float) -> list[Blob]:
+    """The best ``max_blobs`` of :func:`rate_pieces`' ``rated`` as blobs, best first, a white
+    piece's score times ``max(factor, ring_floor)``. With a ``ring_floor`` a dot whose ring is not
+    dark stays a (weak) candidate: the acquisition's search over triples tells it from white spots
+    of the background."""
+    out = []
+    for score, u, v, area, factor in rated:
+        weak = False
+        if factor is not None:
             weak = factor < ring_floor
             score = score * max(factor, ring_floor)
         if score >= MIN_SCORE:

@@ -23,11 +23,12 @@ import numpy as np
 from .blobs import (
     Blob,
     all_finite,
+    best_blobs,
     find_blobs,
     mask_pieces,
     range_mask,
+    rate_pieces,
     refine_white,
-    score_pieces,
     white_mask,
     white_seeds,
 )
@@ -246,16 +247,16 @@ class CueDetector:
         weak = predicted is None if weak is None else weak
         floors = (0.0, WEAK_RING_SCORE) if weak else (0.0,)
         size = (self.width, self.height)
-        pieces: dict = {}  # a level's mask and its pieces serve every floor
+        rated: dict = {}  # a level's mask, its pieces and their scores serve every floor
         seeds = white_seeds(hsv, self.colors)  # and the seed pixels every level
         below = None  # the previous level's pieces: its mask is within the next one's
         for floor, level in itertools.product(floors, WHITE_CONTRAST_LEVELS):
-            if level not in pieces:
+            if level not in rated:
                 mask = white_mask(hsv, self.colors, radius, level, self.width, seeds)
-                pieces[level] = below = mask_pieces(mask, origin, radius, size, hsv, self.colors, below)
-            found = pieces[level]
-            blobs = score_pieces(found.pieces, found.origin, predicted, radius, win, size, hsv, self.colors,
-                                 max(max_blobs, 8), floor)
+                below = mask_pieces(mask, origin, radius, size, hsv, self.colors, below)
+                rated[level] = rate_pieces(below.pieces, below.origin, predicted, radius, win, size, hsv,
+                                           self.colors)
+            blobs = best_blobs(rated[level], max(max_blobs, 8), floor)
             if len(blobs) >= wanted:
                 break
         return blobs
