@@ -198,9 +198,12 @@ def mask_pieces(mask: np.ndarray, offset: tuple[int, int], radius: float, frame_
     on the prediction or the ring floor, so one mask's pieces serve every scoring of it
     (:func:`score_pieces`).
 
-    ``sub``: the pieces of a white mask of the same window, radius and colours; the components the
-    two masks share are not split again (:func:`unchanged_pieces`) when both are labelled in boxes
-    with the same top-left corner (their centroids then have the same coordinates)."""
+    ``sub``: the pieces of a white mask of the same window, radius and colours; they are the pieces
+    of an equal mask (the contrast level added no pixel), and else the components the two masks
+    share are not split again (:func:`unchanged_pieces`) when both are labelled in boxes with the
+    same top-left corner (their centroids then have the same coordinates)."""
+    if sub is not None and sub.split is not None and np.array_equal(mask, sub.split.mask):
+        return sub
     # Label only the box around the mask's pixels (most of a window is empty).
     bx, by, bw, bh = cv2.boundingRect(mask)
     if bw == 0 or bh == 0:

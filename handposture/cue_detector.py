@@ -249,13 +249,15 @@ class CueDetector:
         size = (self.width, self.height)
         rated: dict = {}  # a level's mask, its pieces and their scores serve every floor
         seeds = white_seeds(hsv, self.colors)  # and the seed pixels every level
-        below = None  # the previous level's pieces: its mask is within the next one's
+        below, scores = None, []  # the previous level's pieces (its mask is within the next one's)
         for floor, level in itertools.product(floors, WHITE_CONTRAST_LEVELS):
             if level not in rated:
                 mask = white_mask(hsv, self.colors, radius, level, self.width, seeds)
-                below = mask_pieces(mask, origin, radius, size, hsv, self.colors, below)
-                rated[level] = rate_pieces(below.pieces, below.origin, predicted, radius, win, size, hsv,
-                                           self.colors)
+                found = mask_pieces(mask, origin, radius, size, hsv, self.colors, below)
+                if found is not below:  # else the same mask: the same pieces and scores
+                    scores = rate_pieces(found.pieces, found.origin, predicted, radius, win, size, hsv,
+                                         self.colors)
+                below, rated[level] = found, scores
             blobs = best_blobs(rated[level], max(max_blobs, 8), floor)
             if len(blobs) >= wanted:
                 break

@@ -112,13 +112,13 @@ def unchanged_pieces(labels: np.ndarray, stats: np.ndarray, grown: np.ndarray, s
     it is that component: the same pixels at the same coordinates, so the same stats, centroid and
     pieces (the window's HSV, the radius and the colours being the same).
     """
-    changed = set(np.unique(labels[grown]).tolist())
+    candidates = stats[:, cv2.CC_STAT_AREA] >= 16  # a smaller component is a piece as it is, at no cost
+    candidates[0] = False  # the background
+    candidates[labels[grown]] = False  # the components with a pixel outside the sub-mask
     st = stats.tolist()
     known = {}
-    for j in range(1, len(st)):
+    for j in np.flatnonzero(candidates).tolist():
         x, y, w, h, area = st[j][:5]
-        if j in changed or area < 16:  # a smaller component is a piece as it is, at no cost
-            continue
         # A pixel of component j: in its box's top row.
         col = int(np.argmax(labels[y, x:x + w] == j))
         i = int(sub_labels[y, x + col])
