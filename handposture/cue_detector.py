@@ -296,12 +296,14 @@ class CueDetector:
             cost = [np.sum(np.linalg.norm(uv[list(p)] - previous, axis=1) ** 2) for p in perms]
             return uv[list(perms[int(np.argmin(cost))])]
         best, best_cost = perms[0], np.inf
+        # |uv_i - uv_j| once per pair: a permutation's sides are these (|x| = |-x| to the bit).
+        pair = {frozenset((i, j)): np.linalg.norm(uv[i] - uv[j]) for i, j in ((0, 1), (1, 2), (0, 2))}
         for p in perms:
             q = uv[list(p)]
             a, b = q[1] - q[0], q[2] - q[0]
             winding = np.sign(a[0] * b[1] - a[1] * b[0])
-            sides = np.array([np.linalg.norm(q[1] - q[2]), np.linalg.norm(q[2] - q[0]),
-                              np.linalg.norm(q[0] - q[1])])
+            sides = np.array([pair[frozenset((p[1], p[2]))], pair[frozenset((p[2], p[0]))],
+                              pair[frozenset((p[0], p[1]))]])
             if np.any(sides <= 0):
                 continue
             lr = np.log(sides / self._model_sides)

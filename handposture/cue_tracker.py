@@ -337,15 +337,20 @@ class CueTracker:
 
     @staticmethod
     def _best_triple(blobs: list[Blob]) -> list[Blob]:
-        """Three blobs of similar size, close together, with the best scores."""
+        """Three blobs of similar size, close together, with the best scores.
+
+        The distances between two blobs ``i < j`` are measured once, not in every triple holding
+        them (the same differences ``uv_i - uv_j``)."""
         best, best_cost = blobs[:3], np.inf
-        for tri in itertools.combinations(blobs, 3):
+        dist = {(i, j): np.linalg.norm(np.asarray(blobs[i].uv, float) - np.asarray(blobs[j].uv, float))
+                for i, j in itertools.combinations(range(len(blobs)), 2)}
+        for idx in itertools.combinations(range(len(blobs)), 3):
+            tri = [blobs[i] for i in idx]
             areas = np.array([b.area for b in tri])
-            pts = np.array([b.uv for b in tri])
             r = np.sqrt(areas.mean() / np.pi)
-            span = max(np.linalg.norm(pts[a] - pts[b]) for a, b in ((0, 1), (1, 2), (0, 2)))
+            span = max(dist[idx[a], idx[b]] for a, b in ((0, 1), (1, 2), (0, 2)))
             size_spread = np.std(np.log(areas))
             cost = -sum(b.score for b in tri) + 2.0 * size_spread + (0.0 if span < 25 * r else 5.0)
             if cost < best_cost:
-                best, best_cost = list(tri), cost
+                best, best_cost = tri, cost
         return best
