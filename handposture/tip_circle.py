@@ -124,7 +124,9 @@ def subpixel_edges(points: np.ndarray, normals: np.ndarray, saturation: np.ndarr
     # The first step j with p_j >= level > p_{j+1}, crossed by linear interpolation.
     above = prof >= level[:, None]
     crosses = above[:, :-1] & (prof[:, 1:] < level[:, None])
-    rows = np.flatnonzero(crosses.any(axis=1) & (inner - outer > 20.0))
+    # A crossing at any of the four steps (their OR, without a reduction over a length-4 axis).
+    crossed = (crosses[:, 0] | crosses[:, 1]) | (crosses[:, 2] | crosses[:, 3])
+    rows = np.flatnonzero(crossed & (inner - outer > 20.0))
     out = points.copy()
     if not len(rows):
         return out

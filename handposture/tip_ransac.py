@@ -21,6 +21,7 @@ and the blob lies inside the disk.
 
 from __future__ import annotations
 
+import functools
 import math
 
 import numpy as np
@@ -42,9 +43,18 @@ CANDIDATE_POINTS = 16
 MAX_POINTS = 64
 
 
+@functools.cache
+def _pairs(n: int) -> tuple[np.ndarray, np.ndarray]:
+    """``numpy.triu_indices(n, 1)``, every pair ``i < j`` of ``n`` points, made once per ``n``
+    (at most :data:`CANDIDATE_POINTS`); read-only."""
+    i, j = np.triu_indices(n, 1)
+    i.flags.writeable = j.flags.writeable = False
+    return i, j
+
+
 def _candidates(pts: np.ndarray, r: float, centroid: np.ndarray) -> np.ndarray:
     """Centres (M, 2) of radius ``r`` through every pair of ``pts``, on the centroid's side."""
-    i, j = np.triu_indices(len(pts), 1)
+    i, j = _pairs(len(pts))
     p, q = pts[i], pts[j]
     d = q - p
     half2 = 0.25 * np.einsum("ij,ij->i", d, d)
