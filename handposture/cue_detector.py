@@ -247,7 +247,7 @@ class CueDetector:
         weak = predicted is None if weak is None else weak
         floors = (0.0, WEAK_RING_SCORE) if weak else (0.0,)
         size = (self.width, self.height)
-        rated: dict = {}  # a level's mask, its pieces and their scores serve every floor
+        rated: dict = {}  # a level's scored pieces serve every floor
         seeds = white_seeds(hsv, self.colors)  # and the seed pixels every level
         below, scores = None, []  # the previous level's pieces (its mask is within the next one's)
         for floor, level in itertools.product(floors, WHITE_CONTRAST_LEVELS):
