@@ -153,8 +153,11 @@ def _distinct_cores(vals: np.ndarray, seed_v: float, peak: float, area: int) -> 
         if big.size < 2:
             continue
         c = cc[1 + big]
-        d = np.linalg.norm(c[:, None] - c[None], axis=-1)
-        d[np.diag_indices(big.size)] = np.inf           # the smallest distance between two cores
+        # The distances between cores, sqrt(du^2 + dv^2) (numpy.linalg.norm's operations over the
+        # pair axis, without its overhead); the smallest between two cores.
+        du, dv = c[:, None, 0] - c[None, :, 0], c[:, None, 1] - c[None, :, 1]
+        d = np.sqrt(du * du + dv * dv)
+        d[np.diag_indices(big.size)] = np.inf
         sep = 2.0 * np.sqrt(area / (np.pi * big.size))
         if np.min(d) >= 0.6 * sep:
             return c
