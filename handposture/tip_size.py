@@ -69,6 +69,46 @@ SILHOUETTE_POINTS = 16
 CLEARANCE_PX = 3.0
 
 
+#: The silhouette's angles, their cosines and sines (SILHOUETTE_POINTS, 1), computed once.
+_PHI = np.linspace(0.0, 2 * math.pi, SILHOUETTE_POINTS, endpoint=False)
+_COS_PHI, _SIN_PHI = np.cos(_PHI)[:, None], np.sin(_PHI)[:, None]
+
+
+def _silhouette(ray_camera: np.ndarray, radius_m: float, distance_m: float) -> np.ndarray:
+    """The :data:`SILHOUETTE_POINTS` points (S, 3) of the circle of tangency of :func:`sphere_gain`:
+    ``c + rho (cos(phi) u + sin(phi) v)`` with ``u = d x e / |d x e|`` (``e`` the Y axis, or X when
+    ``d`` is near Y) and ``v = d x u``, the cross products written out as ``numpy.cross`` computes them
+    (``(a x b)_i = a_j b_k - a_k b_j``)."""
+    d = np.asarray(ray_camera, float)
+    d = d / np.linalg.norm(d)
+    R, D = float(radius_m), float(distance_m)
+    dx, dy, dz = d.tolist()
+    ex, ey, ez = (0.0, 1.0, 0.0) if abs(dy) < 0.9 else (1.0, 0.0, 0.0)
+    u = np.array([dy * ez - dz * ey, dz * ex - dx * ez, dx * ey - dy * ex])
+    u /= np.linalg.norm(u)
+    ux, uy, uz = u.tolist()
+    v = np.array([dy * uz - dz * uy, dz * ux - dx * uz, dx * uy - dy * ux])
+    centre = D * (1.0 - R * R / (D * D)) * d
+    rho = R * math.sqrt(1.0 - R * R / (D * D))
+    return centre + rho * (_COS_PHI * u + _SIN_PHI * v)
+
+
+def sphere_gains(camera: PinholeCamera, rays_camera: np.ndarray, radius_m: float,
+                 distance_m: float) -> np.ndarray:
+    """:func:`sphere_gain` (n,) of the unit lines of sight ``rays_camera`` (n, 3), their silhouettes
+    projected in one call (the projection is point by point: the same numbers)."""
+    R, D = float(radius_m), float(distance_m)
+    rays = np.asarray(rays_camera, float).reshape(-1, 3)
+    if len(rays) == 0:
+        return np.empty(0)
+    uv = camera.project(np.stack([_silhouette(ray, R, D) for ray in rays]))  # (n, S, 2)
+    out = np.empty(len(rays))
+    for k, ring in enumerate(uv):
+        r_px = float(np.mean(np.linalg.norm(ring - ring.mean(axis=0), axis=1)))
+        out[k] = r_px * math.sqrt(D * D / (R * R) - 1.0)
+    return out
+
+
 def sphere_gain(camera: PinholeCamera, ray_camera: np.ndarray, radius_m: float,
                 distance_m: float) -> float:
     """The factor ``g`` of the module docstring for the unit line of sight ``ray_camera`` (3,).
@@ -78,19 +118,7 @@ def sphere_gain(camera: PinholeCamera, ray_camera: np.ndarray, radius_m: float,
     :data:`SILHOUETTE_POINTS` points are projected with ``camera`` (distortion included) and the
     image radius is their mean distance from their centroid, so ``g = r sqrt(D^2 / R^2 - 1)``.
     """
-    d = np.asarray(ray_camera, float)
-    d = d / np.linalg.norm(d)
-    R, D = float(radius_m), float(distance_m)
-    u = np.cross(d, [0.0, 1.0, 0.0] if abs(d[1]) < 0.9 else [1.0, 0.0, 0.0])
-    u /= np.linalg.norm(u)
-    v = np.cross(d, u)
-    phi = np.linspace(0.0, 2 * math.pi, SILHOUETTE_POINTS, endpoint=False)
-    centre = D * (1.0 - R * R / (D * D)) * d
-    rho = R * math.sqrt(1.0 - R * R / (D * D))
-    pts = centre + rho * (np.cos(phi)[:, None] * u + np.sin(phi)[:, None] * v)
-    uv = camera.project(pts)
-    r_px = float(np.mean(np.linalg.norm(uv - uv.mean(axis=0), axis=1)))
-    return r_px * math.sqrt(D * D / (R * R) - 1.0)
+    return float(sphere_gains(camera, np.asarray(ray_camera, float)[None], radius_m, distance_m)[0])
 
 
 def apparent_radius_px(gain: float, distance_m: np.ndarray, radius_m: float) -> np.ndarray:
@@ -181,8 +209,8 @@ class TipSizeTerm:
         np.fill_diagonal(gap, np.inf)
         measured = np.where(np.any(gap < 0, axis=1), np.nan, measured)
         gain = np.full(5, np.nan)
-        for k in np.nonzero(np.isfinite(measured))[0]:
-            gain[k] = sphere_gain(self.camera, rays[k], self.radius_m, distance_m)
+        rows = np.isfinite(measured)
+        gain[rows] = sphere_gains(self.camera, rays[rows], self.radius_m, distance_m)
         return measured, gain
 
     def family_scores(self, lam: np.ndarray, sizes, seen: np.ndarray, score: np.ndarray,
