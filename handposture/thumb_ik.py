@@ -96,12 +96,14 @@ def _thumb_ik_solutions(finger: FingerModel, tip_hand_m: np.ndarray
     real = np.abs(roots.imag) <= 1e-5 * np.maximum(1.0, np.abs(roots.real))
     u = np.clip(roots.real, -1.0, 1.0)
     valid_u = real & (np.abs(roots.real) <= 1.0 + 1e-5)
-    q2 = np.concatenate([np.arccos(u), -np.arccos(u)], axis=1)  # (n, 8)
+    acos_u = np.arccos(u)
+    q2 = np.concatenate([acos_u, -acos_u], axis=1)  # (n, 8)
     valid = np.concatenate([valid_u, valid_u], axis=1)
     q = _thumb_angles_from_q2(finger, pf, q2, P2)
     # Each root is polished on its own: only the valid ones (the others are never used).
     err = np.full(valid.shape, np.inf)
-    q[valid], err[valid] = _thumb_polish(finger, pf[np.nonzero(valid)[0]], q[valid])
+    if valid.any():  # else there is no root to polish (a tip out of the thumb's reach)
+        q[valid], err[valid] = _thumb_polish(finger, pf[np.nonzero(valid)[0]], q[valid])
     return q.reshape(shape + (8, 3)), valid.reshape(shape + (8,)), err.reshape(shape + (8,))
 
 
