@@ -164,6 +164,12 @@ class PinholeCamera:
     def has_distortion(self) -> bool:
         return bool(np.any(self.distortion != 0.0))
 
+    @cached_property
+    def _radial_tangential(self) -> tuple[float, ...]:
+        """``(k1, k2, p1, p2, k3, k4, k5, k6)`` as floats, zeros for the coefficients not given."""
+        d = [float(v) for v in self.distortion[:8]]
+        return tuple(d + [0.0] * (8 - len(d)))
+
     @property
     def transform_world_to_camera(self) -> np.ndarray:
         """Inverse of :attr:`transform_camera_to_world`; raises when the camera has no pose."""
@@ -196,28 +202,27 @@ class PinholeCamera:
         xy = np.asarray(xy, dtype=float)
         if not self.has_distortion:
             return xy.copy()
-        d = np.zeros(8)
-        n = min(self.distortion.size, 8)
-        d[:n] = self.distortion[:n]
         if self.distortion.size > 8:
             # Thin prism / tilted sensor: defer to OpenCV on the unit focal camera.
             pts = np.concatenate([xy.reshape(-1, 2), np.ones((xy.reshape(-1, 2).shape[0], 1))], 1)
             out, _ = cv2.projectPoints(pts, np.zeros(3), np.zeros(3), np.eye(3), self.distortion)
             return out.reshape(xy.shape)
-        k1, k2, p1, p2, k3, k4, k5, k6 = d
+        k1, k2, p1, p2, k3, k4, k5, k6 = self._radial_tangential
         x, y = xy[..., 0], xy[..., 1]
         r2 = x * x + y * y
         radial = (1 + r2 * (k1 + r2 * (k2 + r2 * k3))) / (1 + r2 * (k4 + r2 * (k5 + r2 * k6)))
-        xd = x * radial + 2 * p1 * x * y + p2 * (r2 + 2 * x * x)
-        yd = y * radial + p1 * (r2 + 2 * y * y) + 2 * p2 * x * y
-        return np.stack([xd, yd], axis=-1)
+        out = np.empty(xy.shape[:-1] + (2,))
+        out[..., 0] = x * radial + 2 * p1 * x * y + p2 * (r2 + 2 * x * x)
+        out[..., 1] = y * radial + p1 * (r2 + 2 * y * y) + 2 * p2 * x * y
+        return out
 
     def normalized_to_pixel(self, xy: np.ndarray) -> np.ndarray:
         """Distort and apply the intrinsics: normalised ``(x, y)`` (..., 2) to pixels ``uv_px`` (..., 2)."""
         xd = self.distort_normalized(xy)
-        u = self.fx * xd[..., 0] + self.skew * xd[..., 1] + self.cx
-        v = self.fy * xd[..., 1] + self.cy
-        return np.stack([u, v], axis=-1)
+        out = np.empty(xd.shape[:-1] + (2,))
+        out[..., 0] = self.fx * xd[..., 0] + self.skew * xd[..., 1] + self.cx
+        out[..., 1] = self.fy * xd[..., 1] + self.cy
+        return out
 
     def pixel_to_normalized(self, uv_px: np.ndarray) -> np.ndarray:
         """Undo intrinsics and distortion: pixels (..., 2) to undistorted normalised ``(x, y)`` (..., 2)."""
