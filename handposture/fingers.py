@@ -93,6 +93,7 @@ class FingerSolver(PlainFloatTail):
         self._q1_limits = (lo[:, 1:2], hi[:, 1:2], self.span[:, 1:2])  # (4, 1) each
         L = np.array([f.lengths_m for f in self.fingers])
         self._d123 = (L[:, 1], L[:, 2], L[:, 3])
+        self._d123_columns = (L[:, 1:2], L[:, 2:3], L[:, 3:4])  # (4, 1) each, for q2 (4, K)
         # Plain-float copies of the per-finger constants for :meth:`_tail_plain`.
         self._table_lists = [(norm.tolist(), q2.tolist()) for norm, q2 in self.tables]
         self._d123_lists = L[:, 1:].tolist()
@@ -131,7 +132,10 @@ class FingerSolver(PlainFloatTail):
 
     def _chain(self, q2: np.ndarray, derivative: bool = True):
         """``S(q2)`` and (unless ``derivative`` is False: None) its derivative per finger row; q2 (4, ...)."""
-        d1, d2, d3 = (d.reshape((4,) + (1,) * (q2.ndim - 1)) for d in self._d123)
+        if q2.ndim == 2:
+            d1, d2, d3 = self._d123_columns
+        else:
+            d1, d2, d3 = (d.reshape((4,) + (1,) * (q2.ndim - 1)) for d in self._d123)
         k = 1.0 + 2.0 / 3.0
         c2, s2, c3, s3 = np.cos(q2), np.sin(q2), np.cos(k * q2), np.sin(k * q2)
         if not derivative:
@@ -146,7 +150,7 @@ class FingerSolver(PlainFloatTail):
         """
         s, c = np.sin(q0), np.cos(q0)
         ox, oy, oz = origin_hand
-        dx, dy, dz = (dirs_hand[:, k:k + 1] for k in range(3))
+        dx, dy, dz = dirs_hand[:, 0:1], dirs_hand[:, 1:2], dirs_hand[:, 2:3]
         n_o = s * ox + c * oz
         n_d = s * dx + c * dz
         with np.errstate(divide="ignore", invalid="ignore"):
@@ -165,7 +169,8 @@ class FingerSolver(PlainFloatTail):
         m2 = np.minimum(r - r_min, r_max - r) / self._r_span * 0.5
         margin = np.minimum(m1, m2)
         margin = np.where(np.isfinite(lam) & (lam > 0), margin, -10.0)
-        q = np.stack([q0, q1, q2], axis=-1)
+        q = np.empty(q1.shape + (3,))
+        q[..., 0], q[..., 1], q[..., 2] = q0, q1, q2
         return q, margin, lam
 
     def family_grid(self, origin_hand: np.ndarray, dirs_hand: np.ndarray,
