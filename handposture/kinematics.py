@@ -101,7 +101,9 @@ def finger_points_hand(finger: FingerModel, q_rad: np.ndarray) -> np.ndarray:
     q0 = np.asarray(q_rad, dtype=float)[..., 0]
     c, s = np.cos(q0)[..., None], np.sin(q0)[..., None]
     x, y, z = local[..., 0], local[..., 1], local[..., 2]
-    return np.stack([c * x + s * z, y, -s * x + c * z], axis=-1)
+    out = np.empty(local.shape)
+    out[..., 0], out[..., 1], out[..., 2] = c * x + s * z, y, -s * x + c * z
+    return out
 
 
 def hand_points_hand(model: HandModel, angles_rad: np.ndarray) -> np.ndarray:
