@@ -40,6 +40,7 @@ the size gives the log-likelihood (Student-t, ``nu`` :data:`NU`, scale ``sigma =
 
 from __future__ import annotations
 
+import bisect
 import math
 from collections import deque
 from collections.abc import Callable
@@ -158,18 +159,21 @@ class SizeScale:
 
     def __init__(self, window: int = CALIBRATION_WINDOW, min_samples: int = CALIBRATION_MIN_SAMPLES):
         self.min_samples = int(min_samples)
-        self._ratios: deque[float] = deque(maxlen=int(window))
-        self._value: float | None = None
+        self._ratios: deque[float] = deque(maxlen=int(window))  # in the order they came
+        self._sorted: list[float] = []  # the same ratios, sorted (kept so as each is added)
 
     def reset(self) -> None:
         self._ratios.clear()
-        self._value = None
+        self._sorted.clear()
 
     def add(self, ratio: float) -> None:
-        """Add one ratio (non-finite and non-positive ones are ignored)."""
-        if math.isfinite(ratio) and ratio > 0:
-            self._ratios.append(float(ratio))
-            self._value = None
+        """Add one ratio (non-finite and non-positive ones are ignored); the oldest leaves a full window."""
+        if not (math.isfinite(ratio) and ratio > 0) or self._ratios.maxlen == 0:
+            return
+        if len(self._ratios) == self._ratios.maxlen:
+            del self._sorted[bisect.bisect_left(self._sorted, self._ratios[0])]
+        self._ratios.append(float(ratio))
+        bisect.insort(self._sorted, float(ratio))
 
     @property
     def samples(self) -> int:
@@ -177,12 +181,14 @@ class SizeScale:
 
     @property
     def value(self) -> float | None:
-        """The median ratio, or None before ``min_samples`` samples."""
-        if len(self._ratios) < self.min_samples:
+        """The median ratio, or None before ``min_samples`` samples: the middle one of the sorted ratios,
+        or the mean ``(a + b) / 2`` of the middle two (as ``numpy.median``)."""
+        n = len(self._sorted)
+        if n < self.min_samples:
             return None
-        if self._value is None:
-            self._value = float(np.median(np.fromiter(self._ratios, float)))
-        return self._value
+        if n == 0:  # min_samples 0: numpy's median of nothing (NaN, with its warning)
+            return float(np.median(np.empty(0)))
+        return self._sorted[n // 2] if n % 2 else (self._sorted[n // 2 - 1] + self._sorted[n // 2]) / 2
 
 
 class TipSizeTerm:
