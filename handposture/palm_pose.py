@@ -89,7 +89,8 @@ def _align_to_axis(d) -> np.ndarray:
     s = math.hypot(dx, dy)
     if s < 1e-15:
         return np.eye(3) if dz > 0 else np.diag([1.0, -1.0, -1.0])
-    K = so3.skew((dy / s, -dx / s, 0.0))
+    kx, ky, kz = dy / s, -dx / s, 0.0
+    K = np.array([[0.0, -kz, ky], [kz, 0.0, -kx], [-ky, kx, 0.0]])  # so3.skew of the axis, written out
     return np.eye(3) + s * K + (1.0 - dz) * (K @ K)
 
 
@@ -233,7 +234,9 @@ def _rotate(wx: float, wy: float, wz: float, R: list[list[float]]) -> list[list[
     E = [[1 - c * (ky * ky + kz * kz), -s * kz + c * kx * ky, s * ky + c * kx * kz],
          [s * kz + c * kx * ky, 1 - c * (kx * kx + kz * kz), -s * kx + c * ky * kz],
          [-s * ky + c * kx * kz, s * kx + c * ky * kz, 1 - c * (kx * kx + ky * ky)]]
-    return [[E[i][0] * R[0][j] + E[i][1] * R[1][j] + E[i][2] * R[2][j] for j in range(3)] for i in range(3)]
+    (r00, r01, r02), (r10, r11, r12), (r20, r21, r22) = R
+    return [[e0 * r00 + e1 * r10 + e2 * r20, e0 * r01 + e1 * r11 + e2 * r21, e0 * r02 + e1 * r12 + e2 * r22]
+            for e0, e1, e2 in E]
 
 
 def palm_pose_solutions(camera: PinholeCamera, markers_hand_m: np.ndarray, palm_uv_px: np.ndarray,
@@ -297,6 +300,17 @@ class ReachSamples:
             self.points.append(finger_points_hand(f, q)[:, 3, :])
         self.points = np.stack(self.points)  # (5, n^3, 3)
         self.squared_norms = np.einsum("fpk,fpk->fp", self.points, self.points)  # (5, n^3)
+        self._subset: tuple[bytes, np.ndarray, np.ndarray] | None = None
+
+    def of(self, seen: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """``points`` (S, n^3, 3) and ``squared_norms`` (S, n^3) of the fingers ``seen`` (5,) bool.
+
+        The selection of the last mask is kept: a frame scores all its poses with one mask.
+        """
+        key = seen.tobytes()
+        if self._subset is None or self._subset[0] != key:
+            self._subset = (key, self.points[seen], self.squared_norms[seen])
+        return self._subset[1], self._subset[2]
 
 
 def tip_consistency(samples: ReachSamples, camera: PinholeCamera, pose: WristPose,
@@ -319,9 +333,12 @@ def tip_consistency(samples: ReachSamples, camera: PinholeCamera, pose: WristPos
     # With p = s - o (s a sampled tip, o the optical centre) and the unit direction d:
     # along = p.d = s.d - o.d and |perp|^2 = |p|^2 - along^2 = |s|^2 - 2 s.o + |o|^2 - along^2,
     # from one product of the samples with [d, o] (no (S, P, 3) temporaries).
-    sd_so = samples.points[seen] @ np.stack([d, np.broadcast_to(origin, d.shape)], axis=-1)  # (S, P, 2)
+    points, squared_norms = samples.of(seen)
+    d_o = np.empty(d.shape + (2,))  # (S, 3, 2): [d, o] for each seen tip
+    d_o[..., 0], d_o[..., 1] = d, origin
+    sd_so = points @ d_o  # (S, P, 2)
     along = sd_so[..., 0] - (d @ origin)[:, None]
-    perp2 = samples.squared_norms[seen] - 2.0 * sd_so[..., 1] + float(origin @ origin) - along * along
+    perp2 = squared_norms - 2.0 * sd_so[..., 1] + float(origin @ origin) - along * along
     dist = np.sqrt(np.maximum(perp2, 0.0)) + np.where(along > 0, 0.0, 1.0)
     return float(np.sum(np.min(dist, axis=1)))
 
