@@ -116,12 +116,12 @@ def orthoperspective_poses(markers_hand_m: np.ndarray, xy_normalized: np.ndarray
 def _orthoperspective(M: np.ndarray, m: np.ndarray) -> tuple[list[np.ndarray], list[np.ndarray]]:
     rays = np.ones((3, 3))
     rays[:, :2] = m
-    Rv = _align_to_axis(rays[0])
-    turned = rays @ Rv.T
-    if np.any(turned[:, 2] <= 0):
+    Rv = _align_to_axis(rays[0].tolist())
+    turned = (rays @ Rv.T).tolist()
+    if any(z <= 0 for _, _, z in turned):
         raise TrackingError("palm dots are too far apart in the image for a three-point pose")
-    mp = turned[:, :2] / turned[:, 2:3]
-    mp = (mp - mp[0]).tolist()
+    u0, v0 = turned[0][0] / turned[0][2], turned[0][1] / turned[0][2]
+    mp = [(x / z - u0, y / z - v0) for x, y, z in turned]  # m_i', so that m_0' = 0
     a = (M[1] - M[0]).tolist()
     b = (M[2] - M[0]).tolist()
     n = _cross(a, b)
@@ -183,21 +183,24 @@ def refine_pose(markers_hand_m: np.ndarray, xy_normalized: np.ndarray, rotation:
     """
     M = np.asarray(markers_hand_m, float).tolist()
     m = np.asarray(xy_normalized, float).tolist()
-    R = np.array(rotation, float).tolist()
-    t = np.array(translation_m, float).tolist()
+    R = np.asarray(rotation, float).tolist()
+    t = np.asarray(translation_m, float).tolist()
     # Plain floats: for three points, Python arithmetic beats NumPy's per-call overhead.
+    points = list(zip(M, m, strict=True))
     for _ in range(iterations):
         rows, rhs = [], []
         worst = 0.0
-        for (X, Y, Z), (mx, my) in zip(M, m, strict=True):
-            a = R[0][0] * X + R[0][1] * Y + R[0][2] * Z
-            b = R[1][0] * X + R[1][1] * Y + R[1][2] * Z
-            c = R[2][0] * X + R[2][1] * Y + R[2][2] * Z
-            z = c + t[2]
+        (r00, r01, r02), (r10, r11, r12), (r20, r21, r22) = R
+        tx, ty, tz = t
+        for (X, Y, Z), (mx, my) in points:
+            a = r00 * X + r01 * Y + r02 * Z
+            b = r10 * X + r11 * Y + r12 * Z
+            c = r20 * X + r21 * Y + r22 * Z
+            z = c + tz
             if z <= 1e-9:
                 return np.array(R), np.array(t), math.inf
             iz = 1.0 / z
-            x, y = (a + t[0]) * iz, (b + t[1]) * iz
+            x, y = (a + tx) * iz, (b + ty) * iz
             ru, rv = x - mx, y - my
             worst = max(worst, abs(ru), abs(rv))
             rows.append([-x * b * iz, (c + x * a) * iz, -b * iz, iz, 0.0, -x * iz])
@@ -210,14 +213,16 @@ def refine_pose(markers_hand_m: np.ndarray, xy_normalized: np.ndarray, rotation:
         except np.linalg.LinAlgError:
             return np.array(R), np.array(t), math.inf
         R = _rotate(step[0], step[1], step[2], R)
-        t = [t[0] + step[3], t[1] + step[4], t[2] + step[5]]
+        t = [tx + step[3], ty + step[4], tz + step[5]]
+    (r00, r01, r02), (r10, r11, r12), (r20, r21, r22) = R
+    tx, ty, tz = t
     sq = 0.0
-    for (X, Y, Z), (mx, my) in zip(M, m, strict=True):
-        z = R[2][0] * X + R[2][1] * Y + R[2][2] * Z + t[2]
+    for (X, Y, Z), (mx, my) in points:
+        z = r20 * X + r21 * Y + r22 * Z + tz
         if z <= 0:
             return np.array(R), np.array(t), math.inf
-        x = (R[0][0] * X + R[0][1] * Y + R[0][2] * Z + t[0]) / z
-        y = (R[1][0] * X + R[1][1] * Y + R[1][2] * Z + t[1]) / z
+        x = (r00 * X + r01 * Y + r02 * Z + tx) / z
+        y = (r10 * X + r11 * Y + r12 * Z + ty) / z
         sq += (x - mx) ** 2 + (y - my) ** 2
     U, _, Vt = np.linalg.svd(np.array(R))
     return U @ Vt, np.array(t), math.sqrt(sq / len(M))
