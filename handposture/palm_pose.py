@@ -89,7 +89,8 @@ def _align_to_axis(d) -> np.ndarray:
     s = math.hypot(dx, dy)
     if s < 1e-15:
         return np.eye(3) if dz > 0 else np.diag([1.0, -1.0, -1.0])
-    K = so3.skew((dy / s, -dx / s, 0.0))
+    kx, ky, kz = dy / s, -dx / s, 0.0
+    K = np.array([[0.0, -kz, ky], [kz, 0.0, -kx], [-ky, kx, 0.0]])  # so3.skew of the axis, written out
     return np.eye(3) + s * K + (1.0 - dz) * (K @ K)
 
 
@@ -115,12 +116,12 @@ def orthoperspective_poses(markers_hand_m: np.ndarray, xy_normalized: np.ndarray
 def _orthoperspective(M: np.ndarray, m: np.ndarray) -> tuple[list[np.ndarray], list[np.ndarray]]:
     rays = np.ones((3, 3))
     rays[:, :2] = m
-    Rv = _align_to_axis(rays[0])
-    turned = rays @ Rv.T
-    if np.any(turned[:, 2] <= 0):
+    Rv = _align_to_axis(rays[0].tolist())
+    turned = (rays @ Rv.T).tolist()
+    if any(z <= 0 for _, _, z in turned):
         raise TrackingError("palm dots are too far apart in the image for a three-point pose")
-    mp = turned[:, :2] / turned[:, 2:3]
-    mp = (mp - mp[0]).tolist()
+    u0, v0 = turned[0][0] / turned[0][2], turned[0][1] / turned[0][2]
+    mp = [(x / z - u0, y / z - v0) for x, y, z in turned]  # m_i', so that m_0' = 0
     a = (M[1] - M[0]).tolist()
     b = (M[2] - M[0]).tolist()
     n = _cross(a, b)
@@ -182,21 +183,24 @@ def refine_pose(markers_hand_m: np.ndarray, xy_normalized: np.ndarray, rotation:
     """
     M = np.asarray(markers_hand_m, float).tolist()
     m = np.asarray(xy_normalized, float).tolist()
-    R = np.array(rotation, float).tolist()
-    t = np.array(translation_m, float).tolist()
+    R = np.asarray(rotation, float).tolist()
+    t = np.asarray(translation_m, float).tolist()
     # Plain floats: for three points, Python arithmetic beats NumPy's per-call overhead.
+    points = list(zip(M, m, strict=True))
     for _ in range(iterations):
         rows, rhs = [], []
         worst = 0.0
-        for (X, Y, Z), (mx, my) in zip(M, m, strict=True):
-            a = R[0][0] * X + R[0][1] * Y + R[0][2] * Z
-            b = R[1][0] * X + R[1][1] * Y + R[1][2] * Z
-            c = R[2][0] * X + R[2][1] * Y + R[2][2] * Z
-            z = c + t[2]
+        (r00, r01, r02), (r10, r11, r12), (r20, r21, r22) = R
+        tx, ty, tz = t
+        for (X, Y, Z), (mx, my) in points:
+            a = r00 * X + r01 * Y + r02 * Z
+            b = r10 * X + r11 * Y + r12 * Z
+            c = r20 * X + r21 * Y + r22 * Z
+            z = c + tz
             if z <= 1e-9:
                 return np.array(R), np.array(t), math.inf
             iz = 1.0 / z
-            x, y = (a + t[0]) * iz, (b + t[1]) * iz
+            x, y = (a + tx) * iz, (b + ty) * iz
             ru, rv = x - mx, y - my
             worst = max(worst, abs(ru), abs(rv))
             rows.append([-x * b * iz, (c + x * a) * iz, -b * iz, iz, 0.0, -x * iz])
@@ -209,14 +213,16 @@ def refine_pose(markers_hand_m: np.ndarray, xy_normalized: np.ndarray, rotation:
         except np.linalg.LinAlgError:
             return np.array(R), np.array(t), math.inf
         R = _rotate(step[0], step[1], step[2], R)
-        t = [t[0] + step[3], t[1] + step[4], t[2] + step[5]]
+        t = [tx + step[3], ty + step[4], tz + step[5]]
+    (r00, r01, r02), (r10, r11, r12), (r20, r21, r22) = R
+    tx, ty, tz = t
     sq = 0.0
-    for (X, Y, Z), (mx, my) in zip(M, m, strict=True):
-        z = R[2][0] * X + R[2][1] * Y + R[2][2] * Z + t[2]
+    for (X, Y, Z), (mx, my) in points:
+        z = r20 * X + r21 * Y + r22 * Z + tz
         if z <= 0:
             return np.array(R), np.array(t), math.inf
-        x = (R[0][0] * X + R[0][1] * Y + R[0][2] * Z + t[0]) / z
-        y = (R[1][0] * X + R[1][1] * Y + R[1][2] * Z + t[1]) / z
+        x = (r00 * X + r01 * Y + r02 * Z + tx) / z
+        y = (r10 * X + r11 * Y + r12 * Z + ty) / z
         sq += (x - mx) ** 2 + (y - my) ** 2
     U, _, Vt = np.linalg.svd(np.array(R))
     return U @ Vt, np.array(t), math.sqrt(sq / len(M))
@@ -233,7 +239,9 @@ def _rotate(wx: float, wy: float, wz: float, R: list[list[float]]) -> list[list[
     E = [[1 - c * (ky * ky + kz * kz), -s * kz + c * kx * ky, s * ky + c * kx * kz],
          [s * kz + c * kx * ky, 1 - c * (kx * kx + kz * kz), -s * kx + c * ky * kz],
          [-s * ky + c * kx * kz, s * kx + c * ky * kz, 1 - c * (kx * kx + ky * ky)]]
-    return [[E[i][0] * R[0][j] + E[i][1] * R[1][j] + E[i][2] * R[2][j] for j in range(3)] for i in range(3)]
+    (r00, r01, r02), (r10, r11, r12), (r20, r21, r22) = R
+    return [[e0 * r00 + e1 * r10 + e2 * r20, e0 * r01 + e1 * r11 + e2 * r21, e0 * r02 + e1 * r12 + e2 * r22]
+            for e0, e1, e2 in E]
 
 
 def palm_pose_solutions(camera: PinholeCamera, markers_hand_m: np.ndarray, palm_uv_px: np.ndarray,
@@ -297,6 +305,17 @@ class ReachSamples:
             self.points.append(finger_points_hand(f, q)[:, 3, :])
         self.points = np.stack(self.points)  # (5, n^3, 3)
         self.squared_norms = np.einsum("fpk,fpk->fp", self.points, self.points)  # (5, n^3)
+        self._subset: tuple[bytes, np.ndarray, np.ndarray] | None = None
+
+    def of(self, seen: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """``points`` (S, n^3, 3) and ``squared_norms`` (S, n^3) of the fingers ``seen`` (5,) bool.
+
+        The selection of the last mask is kept: a frame scores all its poses with one mask.
+        """
+        key = seen.tobytes()
+        if self._subset is None or self._subset[0] != key:
+            self._subset = (key, self.points[seen], self.squared_norms[seen])
+        return self._subset[1], self._subset[2]
 
 
 def tip_consistency(samples: ReachSamples, camera: PinholeCamera, pose: WristPose,
@@ -319,9 +338,12 @@ def tip_consistency(samples: ReachSamples, camera: PinholeCamera, pose: WristPos
     # With p = s - o (s a sampled tip, o the optical centre) and the unit direction d:
     # along = p.d = s.d - o.d and |perp|^2 = |p|^2 - along^2 = |s|^2 - 2 s.o + |o|^2 - along^2,
     # from one product of the samples with [d, o] (no (S, P, 3) temporaries).
-    sd_so = samples.points[seen] @ np.stack([d, np.broadcast_to(origin, d.shape)], axis=-1)  # (S, P, 2)
+    points, squared_norms = samples.of(seen)
+    d_o = np.empty(d.shape + (2,))  # (S, 3, 2): [d, o] for each seen tip
+    d_o[..., 0], d_o[..., 1] = d, origin
+    sd_so = points @ d_o  # (S, P, 2)
     along = sd_so[..., 0] - (d @ origin)[:, None]
-    perp2 = samples.squared_norms[seen] - 2.0 * sd_so[..., 1] + float(origin @ origin) - along * along
+    perp2 = squared_norms - 2.0 * sd_so[..., 1] + float(origin @ origin) - along * along
     dist = np.sqrt(np.maximum(perp2, 0.0)) + np.where(along > 0, 0.0, 1.0)
     return float(np.sum(np.min(dist, axis=1)))
 
