@@ -6,8 +6,9 @@ best candidate is refined (a parabola through the best grid sample and its neigh
 exactly: the flexion ``q2`` from the knuckle-to-tip distance ``|S(q2)| = |(x - d0, y)|`` by the
 tabulated inverse and Newton steps, then ``q1 = atan2(y, x - d0) - arg S(q2)``. For four fingers of
 one frame, scalar arithmetic is faster than NumPy's per-call overhead, so this step is written on
-floats; it gives the same numbers as the array version (:meth:`FingerSolver._tail_arrays`), which is
-kept for the cases it does not cover.
+floats; it gives the numbers of the array version (:meth:`FingerSolver._tail_arrays`, kept for the
+cases it does not cover) to rounding, within 1e-12 (``math.atan2`` and ``math.hypot`` may differ from
+NumPy's in the last bit).
 """
 
 from __future__ import annotations
