@@ -114,8 +114,19 @@ def make_noise(camera: PinholeCamera, sigma: float,
     if sigma <= 0:
         return None
     h, w = camera.height_px, camera.width_px
-    n = np.round(rng.normal(0.0, sigma, size=(3, h + 16, w + 16, 3)))
-    return np.clip(n, 0, 255).astype(np.uint8), np.clip(-n, 0, 255).astype(np.uint8)
+    positive = np.empty((3, h + 16, w + 16, 3), np.uint8)
+    negative = np.empty_like(positive)
+    n = np.empty(positive.shape[1:])
+    for k in range(3):
+        # One frame at a time into one buffer: ``sigma z`` is what ``rng.normal(0, sigma)`` draws, and
+        # the standard normals come in the same order as in one call for the three frames.
+        rng.standard_normal(out=n)
+        n *= sigma
+        np.round(n, out=n)
+        np.clip(n, 0.0, 255.0, out=positive[k], casting="unsafe")  # whole numbers in 0..255: exact
+        np.negative(n, out=n)
+        np.clip(n, 0.0, 255.0, out=negative[k], casting="unsafe")
+    return positive, negative
 
 
 def noise_window(seed: int, frame: int) -> tuple[int, int, int]:
