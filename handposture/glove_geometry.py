@@ -7,6 +7,9 @@
   widened by the phalanx radius and two points on the far side, extruded to ``Y = +-h``. Its faces
   are planes ``n . p = d`` with outward normals; a face is turned to the camera (optical centre at
   the origin) when ``d < 0``.
+- **Hand frame.** The finger points and the palm slab in the hand frame depend on the finger angles
+  alone; :class:`HandFrames` keeps them for the last few angle sets, since a sequence often holds
+  the fingers while the wrist moves.
 - **Ray test.** The ray ``x = s p`` from the optical centre through a point ``p`` meets the convex
   slab for ``s`` between ``s_enter = max over faces with n . p < 0 of d / (n . p)`` and
   ``s_leave = min over faces with n . p > 0``; the point lies in front of the slab when the ray
@@ -16,11 +19,13 @@
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import NamedTuple
 
 import cv2
 import numpy as np
 
 from .camera import PinholeCamera
+from .kinematics import hand_points_hand
 from .model import HandModel
 from .shading import normalize
 
@@ -151,6 +156,49 @@ class PalmSlab:
         hit = (enter < leave) & (leave > 0) & ~parallel_out
         outside_visible = np.any((den - offsets[None, :] > 0) & visible_face[None, :], axis=1)
         return np.where(hit, enter > 1.0, outside_visible)
+
+
+class HandFrame(NamedTuple):
+    """What depends only on the finger angles: the finger points and the palm slab in the hand frame."""
+
+    points_m: np.ndarray  # finger points O, J1, J2, M, hand frame, (5, 4, 3), read-only
+    palm: PalmSlab  # the palm slab, hand frame
+
+
+class HandFrames:
+    """The :class:`HandFrame` of finger angles, kept for the last :attr:`KEPT` angle sets.
+
+    A sequence often holds its finger angles while the wrist moves (a grasp demonstration has some 20
+    distinct angle sets in over 100 frames). The same angles give the same arrays, so a kept
+    :class:`HandFrame` is exactly the one that would be computed again.
+
+    Parameters
+    ----------
+    model:
+        The hand model.
+    half_thickness_m:
+        Half thickness ``h`` of the palm slab.
+    """
+
+    KEPT = 64
+
+    def __init__(self, model: HandModel, half_thickness_m: float):
+        self.model = model
+        self.half_thickness_m = half_thickness_m
+        self._kept: dict[tuple, HandFrame] = {}
+
+    def at(self, angles_rad: np.ndarray) -> HandFrame:
+        """The hand frame of the float angles (5, 3), computed unless kept."""
+        key = (angles_rad.shape, angles_rad.tobytes())
+        hand_frame = self._kept.get(key)
+        if hand_frame is None:
+            points = hand_points_hand(self.model, angles_rad)
+            points.setflags(write=False)
+            hand_frame = HandFrame(points, PalmSlab.in_hand(self.model, points, self.half_thickness_m))
+            if len(self._kept) >= self.KEPT:
+                del self._kept[next(iter(self._kept))]  # the oldest
+            self._kept[key] = hand_frame
+        return hand_frame
 
 
 def project_spheres(camera: PinholeCamera, centres_camera_m: np.ndarray,

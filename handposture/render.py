@@ -44,8 +44,7 @@ import numpy as np
 
 from .backdrop import add_noise, make_background, make_noise, noise_window
 from .camera import PinholeCamera
-from .glove_geometry import CapsulePieces, PalmSlab, project_spheres
-from .kinematics import hand_points_hand
+from .glove_geometry import CapsulePieces, HandFrame, HandFrames, PalmSlab, project_spheres
 from .model import FINGER_NAMES, HandModel
 from .posture import HandPosture
 from .raster import (
@@ -107,7 +106,7 @@ class _HandInCamera(NamedTuple):
 
     rotation: np.ndarray  # R, (3, 3)
     translation_m: np.ndarray  # t, (3,)
-    points_hand_m: np.ndarray  # finger points, hand frame, (5, 4, 3)
+    hand_frame: HandFrame  # finger points and palm slab, hand frame
     fingers_m: np.ndarray  # finger points, camera frame, (5, 4, 3)
     markers_m: np.ndarray  # palm markers, camera frame, (3, 3)
 
@@ -181,6 +180,7 @@ class GloveRenderer:
         self._lighting = Lighting.draw(rng, o.light_gain_range, o.light_period_s)
         self._background = make_background(model, camera, o.clutter_shapes, o.distractors, rng)
         self._noise = make_noise(camera, o.noise_sigma, rng)
+        self._hand_frames = HandFrames(model, self._palm_half_m)
 
     def light(self, time_s: float) -> tuple[np.ndarray, float]:
         """Unit direction towards the light (camera frame) and global gain at ``time_s``."""
@@ -223,8 +223,9 @@ class GloveRenderer:
         """Finger points and markers of ``posture`` in the camera frame: ``p_camera = R p_hand + t``."""
         R = np.asarray(posture.wrist.rotation)
         t = np.asarray(posture.wrist.translation_m)
-        pts_hand = hand_points_hand(self.model, np.asarray(posture.angles_rad))
-        return _HandInCamera(R, t, pts_hand, pts_hand @ R.T + t, self.model.markers_hand_m @ R.T + t)
+        hand_frame = self._hand_frames.at(np.asarray(posture.angles_rad, dtype=float))
+        return _HandInCamera(R, t, hand_frame, hand_frame.points_m @ R.T + t,
+                             self.model.markers_hand_m @ R.T + t)
 
     def _project_spheres(self, hand: _HandInCamera) -> _Spheres:
         """Capsule piece ends, tips and markers, projected with their radii in one camera call."""
@@ -235,8 +236,7 @@ class GloveRenderer:
 
     def _palm(self, hand: _HandInCamera, light: np.ndarray, gain: float) -> _Palm:
         """The palm slab in the camera frame, its visible faces, their outlines and colours."""
-        slab = PalmSlab.in_hand(self.model, hand.points_hand_m, self._palm_half_m)
-        slab = slab.moved(hand.rotation, hand.translation_m)
+        slab = hand.hand_frame.palm.moved(hand.rotation, hand.translation_m)
         # A face is turned to the camera when the optical centre is on its outer side: 0 > d.
         visible_face = slab.faces_to_origin()
         polygons, colours = [], []
