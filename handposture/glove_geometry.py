@@ -201,18 +201,21 @@ class HandFrames:
         return hand_frame
 
 
-def project_spheres(camera: PinholeCamera, centres_camera_m: np.ndarray,
-                    radius_m: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Projected centres ``uv_px`` (N, 2) and radii (N,) of spheres (camera frame, metres).
+def project_spheres(camera: PinholeCamera, centres_camera_m: np.ndarray, radius_m: np.ndarray,
+                    points_camera_m: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Projected centres ``uv_px`` (N, 2) and radii (N,) of spheres (camera frame, metres), and the
+    projections (M, 2) of further points (M, 3).
 
     The projected radius is the distance between the projections of the centre ``c`` and of the rim
     point ``c + r s``, ``s = (c x Y)/|c x Y|`` perpendicular to the line of sight (so distortion is
-    accounted for). Centres and rims are projected in one call; points behind the camera give NaN.
+    accounted for). Centres, rims and the further points are projected in one call (the projection
+    works point by point, so each value is what a call of its own gives); points behind the camera
+    give NaN.
     """
     side = normalize(np.cross(centres_camera_m, np.array([0.0, 1.0, 0.0])))
     rims = centres_camera_m + radius_m[..., None] * side
     with np.errstate(invalid="ignore"):
-        uv_both = camera.project(np.concatenate([centres_camera_m, rims]))
+        uv_all = camera.project(np.concatenate([centres_camera_m, rims, points_camera_m]))
     n = len(centres_camera_m)
-    uv = uv_both[:n]
-    return uv, np.linalg.norm(uv_both[n:] - uv, axis=-1)
+    uv = uv_all[:n]
+    return uv, np.linalg.norm(uv_all[n:2 * n] - uv, axis=-1), uv_all[2 * n:]

@@ -109,16 +109,19 @@ class _HandInCamera(NamedTuple):
     hand_frame: HandFrame  # finger points and palm slab, hand frame
     fingers_m: np.ndarray  # finger points, camera frame, (5, 4, 3)
     markers_m: np.ndarray  # palm markers, camera frame, (3, 3)
+    palm_m: PalmSlab  # the palm slab, camera frame
 
 
 class _Spheres(NamedTuple):
-    """Every sphere of the drawing, projected: the 2P piece ends (A then B), 5 tips, 3 markers."""
+    """Every sphere of the drawing, projected: the 2P piece ends (A then B), 5 tips, 3 markers; and the
+    projected vertices of the palm slab (projected in the same camera call)."""
 
     a_m: np.ndarray  # piece starts, camera frame, (P, 3)
     b_m: np.ndarray  # piece ends, camera frame, (P, 3)
     uv_px: np.ndarray  # projected centres, (2P + 8, 2)
     radius_px: np.ndarray  # projected radii, (2P + 8,)
     in_front: np.ndarray  # centre in front of the camera, (2P + 8,)
+    palm_uv_px: np.ndarray  # projected palm slab vertices, (2m, 2)
 
     @property
     def pieces(self) -> int:
@@ -205,7 +208,7 @@ class GloveRenderer:
         light, gain = self.light(time_s)
         hand = self._hand_in_camera(posture)
         spheres = self._project_spheres(hand)
-        palm = self._palm(hand, light, gain)
+        palm = self._palm(hand, spheres, light, gain)
         outlines = self._outlines(hand, spheres, palm, light, gain)
         items = self._draw_list(hand, spheres, palm)
         image = self._draw_image(items, outlines, spheres, palm, gain, frame)
@@ -225,23 +228,25 @@ class GloveRenderer:
         t = np.asarray(posture.wrist.translation_m)
         hand_frame = self._hand_frames.at(np.asarray(posture.angles_rad, dtype=float))
         return _HandInCamera(R, t, hand_frame, hand_frame.points_m @ R.T + t,
-                             self.model.markers_hand_m @ R.T + t)
+                             self.model.markers_hand_m @ R.T + t, hand_frame.palm.moved(R, t))
 
     def _project_spheres(self, hand: _HandInCamera) -> _Spheres:
-        """Capsule piece ends, tips and markers, projected with their radii in one camera call."""
+        """Capsule piece ends, tips and markers, projected with their radii, and the palm slab's
+        vertices, in one camera call."""
         a_m, b_m = self._pieces.ends(hand.fingers_m, self.model)
         centres = np.concatenate([a_m, b_m, hand.fingers_m[:, 3], hand.markers_m])  # (2P + 8, 3)
-        uv, radius_px = project_spheres(self.camera, centres, self._sphere_radius_m)
-        return _Spheres(a_m, b_m, uv, radius_px, centres[:, 2] > 1e-3)
+        uv, radius_px, palm_uv = project_spheres(self.camera, centres, self._sphere_radius_m,
+                                                 hand.palm_m.vertices_m)
+        return _Spheres(a_m, b_m, uv, radius_px, centres[:, 2] > 1e-3, palm_uv)
 
-    def _palm(self, hand: _HandInCamera, light: np.ndarray, gain: float) -> _Palm:
+    def _palm(self, hand: _HandInCamera, spheres: _Spheres, light: np.ndarray, gain: float) -> _Palm:
         """The palm slab in the camera frame, its visible faces, their outlines and colours."""
-        slab = hand.hand_frame.palm.moved(hand.rotation, hand.translation_m)
+        slab = hand.palm_m
         # A face is turned to the camera when the optical centre is on its outer side: 0 > d.
         visible_face = slab.faces_to_origin()
         polygons, colours = [], []
         if np.all(slab.vertices_m[:, 2] > 1e-3):
-            uv_palm = np.round(self.camera.project(slab.vertices_m) * SCALE).astype(np.int32)
+            uv_palm = np.round(spheres.palm_uv_px * SCALE).astype(np.int32)
             cols = face_shading(slab.normals, slab.vertices_m, light, gain, self._glove_bgr).tolist()
             # (the visible faces of a convex slab do not overlap in the image: no order among them)
             for k in np.flatnonzero(visible_face):
