@@ -263,11 +263,11 @@ class GloveRenderer:
                                  spheres.radius_px[P:2 * P], bright, self._pieces.round_ends)
         centres = np.concatenate([hand.fingers_m[:, 3], hand.markers_m])
         sph_cols, sph_e = sphere_shading(centres, self._sphere_bgr, light, gain, 255.0)
-        tips, markers = spheres.tips(), spheres.markers()
-        tip_circles = sphere_circles(spheres.uv_px[tips], spheres.radius_px[tips], sph_e[:5])
-        mk_circles = sphere_circles(spheres.uv_px[markers], spheres.radius_px[markers], sph_e[5:])
-        return GloveOutlines(polys, cap_cols.tolist(), tip_circles, sph_cols[:5].tolist(), mk_circles,
-                             sph_cols[5:].tolist(), palm.polygons, palm.colours)
+        spheres_only = slice(2 * P, None)  # the tips, then the markers
+        circles = sphere_circles(spheres.uv_px[spheres_only], spheres.radius_px[spheres_only], sph_e)
+        sph_cols = sph_cols.tolist()
+        return GloveOutlines(polys, cap_cols.tolist(), circles[:5], sph_cols[:5], circles[5:],
+                             sph_cols[5:], palm.polygons, palm.colours)
 
     def _draw_list(self, hand: _HandInCamera, spheres: _Spheres, palm: _Palm) -> list[DrawItem]:
         """The sorted draw list: pieces and tips behind or in front of the palm, the palm, the markers.
@@ -279,20 +279,22 @@ class GloveRenderer:
         mid = (spheres.a_m + spheres.b_m) / 2
         tips = hand.fingers_m[:, 3]
         markers = hand.markers_m
-        front = palm.slab.in_front(np.concatenate([mid, tips]), palm.visible_face)
-        piece_front, tip_front = front[:P], front[P:]
-        piece_ok = spheres.in_front[:P] & spheres.in_front[P:2 * P]
+        centres = np.concatenate([mid, tips])  # pieces, then tips
+        # Python lists, read item by item below (indexing NumPy arrays one element at a time is slow)
+        front = palm.slab.in_front(centres, palm.visible_face).tolist()
+        neg_depth = (-centres[:, 2]).tolist()
+        drawn = spheres.in_front.tolist()  # piece starts, piece ends, tips, markers
         behind, ahead = DrawGroup.BEHIND_PALM, DrawGroup.IN_FRONT
-        items = [DrawItem(ahead if piece_front[p] else behind, -mid[p, 2], DrawKind.PIECE, int(p))
-                 for p in np.flatnonzero(piece_ok)]
+        items = [DrawItem(ahead if front[p] else behind, neg_depth[p], DrawKind.PIECE, p)
+                 for p in range(P) if drawn[p] and drawn[P + p]]
         for i in range(5):
-            if spheres.in_front[2 * P + i]:
-                items.append(DrawItem(ahead if tip_front[i] else behind, -tips[i, 2], DrawKind.TIP, i))
+            if drawn[2 * P + i]:
+                items.append(DrawItem(ahead if front[P + i] else behind, neg_depth[P + i], DrawKind.TIP, i))
         if palm.polygons:
             items.append(DrawItem(DrawGroup.PALM, 0.0, DrawKind.PALM, 0))
         if palm.visible_face[0]:  # the back of the hand faces the camera
             for k in range(3):
-                if spheres.in_front[2 * P + 5 + k]:
+                if drawn[2 * P + 5 + k]:
                     depth = markers[k, 2] - model.marker_radius_m
                     items.append(DrawItem(ahead, -depth, DrawKind.MARKER, k))
         return sort_draw_list(items)
