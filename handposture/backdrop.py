@@ -95,7 +95,8 @@ def make_background(model: HandModel, camera: PinholeCamera, clutter_shapes: int
     tint = rng.uniform(-8.0, 8.0, size=3)
     ramp = np.linspace(-1.0, 1.0, h)[:, None, None] * rng.uniform(-22.0, 22.0)
     side = np.linspace(-1.0, 1.0, w)[None, :, None] * rng.uniform(-12.0, 12.0)
-    img = np.clip(grey + tint + ramp + side, 0, 255).astype(np.uint8)
+    ramps = grey + tint + ramp + side
+    img = np.clip(ramps, 0, 255, out=ramps).astype(np.uint8)
     tip_hues = hsv_hue(np.array([f.tip_color_rgb for f in model.fingers]))
     specs = [(_safe_colour(rng, tip_hues), -1) for _ in range(clutter_shapes)]
     specs += [_distractor_colour(rng, tip_hues) for _ in range(distractors)]
