@@ -44,7 +44,7 @@ import numpy as np
 
 from .backdrop import add_noise, make_background, make_noise, noise_window
 from .camera import PinholeCamera
-from .glove_geometry import CapsulePieces, HandFrame, HandFrames, PalmSlab, project_spheres
+from .glove_geometry import CapsulePieces, HandFrames, PalmSlab, project_spheres
 from .model import FINGER_NAMES, HandModel
 from .posture import HandPosture
 from .raster import (
@@ -102,11 +102,10 @@ class RenderedFrame:
 
 
 class _HandInCamera(NamedTuple):
-    """The posture's points: hand frame and camera frame (``p_camera = R p_hand + t``)."""
+    """The posture's points and palm slab in the camera frame (``p_camera = R p_hand + t``)."""
 
     rotation: np.ndarray  # R, (3, 3)
     translation_m: np.ndarray  # t, (3,)
-    hand_frame: HandFrame  # finger points and palm slab, hand frame
     fingers_m: np.ndarray  # finger points, camera frame, (5, 4, 3)
     markers_m: np.ndarray  # palm markers, camera frame, (3, 3)
     palm_m: PalmSlab  # the palm slab, camera frame
@@ -223,11 +222,12 @@ class GloveRenderer:
         return RenderedFrame(image, label_image if labels else None, truth)
 
     def _hand_in_camera(self, posture: HandPosture) -> _HandInCamera:
-        """Finger points and markers of ``posture`` in the camera frame: ``p_camera = R p_hand + t``."""
+        """Finger points, markers and palm slab of ``posture`` in the camera frame, ``p_camera = R p_hand
+        + t`` (the hand-frame points and slab are kept per finger-angle set, :class:`HandFrames`)."""
         R = np.asarray(posture.wrist.rotation)
         t = np.asarray(posture.wrist.translation_m)
         hand_frame = self._hand_frames.at(np.asarray(posture.angles_rad, dtype=float))
-        return _HandInCamera(R, t, hand_frame, hand_frame.points_m @ R.T + t,
+        return _HandInCamera(R, t, hand_frame.points_m @ R.T + t,
                              self.model.markers_hand_m @ R.T + t, hand_frame.palm.moved(R, t))
 
     def _project_spheres(self, hand: _HandInCamera) -> _Spheres:
