@@ -204,13 +204,7 @@ class GloveRenderer:
             :attr:`RenderedFrame.labels` is ``None`` and only the label outlines that decide the
             visibility are drawn; the image and the ground truth are the same either way.
         """
-        light, gain = self.light(time_s)
-        hand = self._hand_in_camera(posture)
-        spheres = self._project_spheres(hand)
-        palm = self._palm(hand, spheres, light, gain)
-        outlines = self._outlines(hand, spheres, palm, light, gain)
-        items = self._draw_list(hand, spheres, palm)
-        image = self._draw_image(items, outlines, spheres, palm, gain, frame)
+        image, hand, spheres, items, outlines = self._drawn(posture, frame, time_s)
         label_image = self._label_image(items, outlines, full=labels)
         visible = self._visibility(label_image, items, spheres)
         occluded = tuple(n for n in FINGER_NAMES if visible[n] < OCCLUSION_THRESHOLD)
@@ -220,6 +214,21 @@ class GloveRenderer:
                            palm_cues_px=uv_mk, tip_cues_px=spheres.uv_px[spheres.tips()],
                            occluded=occluded, visible=visible)
         return RenderedFrame(image, label_image if labels else None, truth)
+
+    def render_image(self, posture: HandPosture, frame: int = 0, time_s: float = 0.0) -> np.ndarray:
+        """The colour image of :meth:`render` alone: no label image, no ground truth (no visibility)."""
+        return self._drawn(posture, frame, time_s)[0]
+
+    def _drawn(self, posture: HandPosture, frame: int,
+               time_s: float) -> tuple[np.ndarray, _HandInCamera, _Spheres, list[DrawItem], GloveOutlines]:
+        """The colour image and what the ground truth is made from: the points, spheres and draw list."""
+        light, gain = self.light(time_s)
+        hand = self._hand_in_camera(posture)
+        spheres = self._project_spheres(hand)
+        palm = self._palm(hand, spheres, light, gain)
+        outlines = self._outlines(hand, spheres, palm, light, gain)
+        items = self._draw_list(hand, spheres, palm)
+        return self._draw_image(items, outlines, spheres, palm, gain, frame), hand, spheres, items, outlines
 
     def _hand_in_camera(self, posture: HandPosture) -> _HandInCamera:
         """Finger points, markers and palm slab of ``posture`` in the camera frame, ``p_camera = R p_hand
@@ -355,17 +364,21 @@ def render_posture(model: HandModel, camera: PinholeCamera, posture: HandPosture
 
 
 def render_sequence(sequence, model: HandModel, camera: PinholeCamera,
-                    options: RenderOptions | None = None,
-                    seed: int = 0) -> Iterator[tuple[np.ndarray, TrackFrame]]:
+                    options: RenderOptions | None = None, seed: int = 0,
+                    truth: bool = True) -> Iterator[tuple[np.ndarray, TrackFrame | None]]:
     """Render a :class:`~handposture.sequences.Sequence` frame by frame, in memory.
 
     Yields
     ------
     (image_bgr, truth):
-        (H, W, 3) uint8 image and its :class:`TrackFrame` ground truth, for frames 0..N-1.
+        (H, W, 3) uint8 image and its :class:`TrackFrame` ground truth, for frames 0..N-1; with
+        ``truth=False`` the truth is ``None`` and not computed (the images are the same).
     """
     renderer = GloveRenderer(model, camera, options, seed)
     for i in range(len(sequence)):
+        if not truth:
+            yield renderer.render_image(sequence.posture(i), frame=i, time_s=sequence.time_s(i)), None
+            continue
         # No label image: only the image and the truth are yielded, and they do not depend on it.
         out = renderer.render(sequence.posture(i), frame=i, time_s=sequence.time_s(i), labels=False)
         yield out.image_bgr, out.truth
