@@ -95,7 +95,8 @@ def make_background(model: HandModel, camera: PinholeCamera, clutter_shapes: int
     tint = rng.uniform(-8.0, 8.0, size=3)
     ramp = np.linspace(-1.0, 1.0, h)[:, None, None] * rng.uniform(-22.0, 22.0)
     side = np.linspace(-1.0, 1.0, w)[None, :, None] * rng.uniform(-12.0, 12.0)
-    img = np.clip(grey + tint + ramp + side, 0, 255).astype(np.uint8)
+    ramps = grey + tint + ramp + side
+    img = np.clip(ramps, 0, 255, out=ramps).astype(np.uint8)
     tip_hues = hsv_hue(np.array([f.tip_color_rgb for f in model.fingers]))
     specs = [(_safe_colour(rng, tip_hues), -1) for _ in range(clutter_shapes)]
     specs += [_distractor_colour(rng, tip_hues) for _ in range(distractors)]
@@ -114,8 +115,19 @@ def make_noise(camera: PinholeCamera, sigma: float,
     if sigma <= 0:
         return None
     h, w = camera.height_px, camera.width_px
-    n = np.round(rng.normal(0.0, sigma, size=(3, h + 16, w + 16, 3)))
-    return np.clip(n, 0, 255).astype(np.uint8), np.clip(-n, 0, 255).astype(np.uint8)
+    positive = np.empty((3, h + 16, w + 16, 3), np.uint8)
+    negative = np.empty_like(positive)
+    n = np.empty(positive.shape[1:])
+    for k in range(3):
+        # One frame at a time into one buffer: ``sigma z`` is what ``rng.normal(0, sigma)`` draws, and
+        # the standard normals come in the same order as in one call for the three frames.
+        rng.standard_normal(out=n)
+        n *= sigma
+        np.round(n, out=n)
+        np.clip(n, 0.0, 255.0, out=positive[k], casting="unsafe")  # whole numbers in 0..255: exact
+        np.negative(n, out=n)
+        np.clip(n, 0.0, 255.0, out=negative[k], casting="unsafe")
+    return positive, negative
 
 
 def noise_window(seed: int, frame: int) -> tuple[int, int, int]:

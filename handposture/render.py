@@ -44,8 +44,7 @@ import numpy as np
 
 from .backdrop import add_noise, make_background, make_noise, noise_window
 from .camera import PinholeCamera
-from .glove_geometry import CapsulePieces, PalmSlab, project_spheres
-from .kinematics import hand_points_hand
+from .glove_geometry import CapsulePieces, HandFrames, PalmSlab, project_spheres
 from .model import FINGER_NAMES, HandModel
 from .posture import HandPosture
 from .raster import (
@@ -103,23 +102,25 @@ class RenderedFrame:
 
 
 class _HandInCamera(NamedTuple):
-    """The posture's points: hand frame and camera frame (``p_camera = R p_hand + t``)."""
+    """The posture's points and palm slab in the camera frame (``p_camera = R p_hand + t``)."""
 
     rotation: np.ndarray  # R, (3, 3)
     translation_m: np.ndarray  # t, (3,)
-    points_hand_m: np.ndarray  # finger points, hand frame, (5, 4, 3)
     fingers_m: np.ndarray  # finger points, camera frame, (5, 4, 3)
     markers_m: np.ndarray  # palm markers, camera frame, (3, 3)
+    palm_m: PalmSlab  # the palm slab, camera frame
 
 
 class _Spheres(NamedTuple):
-    """Every sphere of the drawing, projected: the 2P piece ends (A then B), 5 tips, 3 markers."""
+    """Every sphere of the drawing, projected: the 2P piece ends (A then B), 5 tips, 3 markers; and the
+    projected vertices of the palm slab (projected in the same camera call)."""
 
     a_m: np.ndarray  # piece starts, camera frame, (P, 3)
     b_m: np.ndarray  # piece ends, camera frame, (P, 3)
     uv_px: np.ndarray  # projected centres, (2P + 8, 2)
     radius_px: np.ndarray  # projected radii, (2P + 8,)
     in_front: np.ndarray  # centre in front of the camera, (2P + 8,)
+    palm_uv_px: np.ndarray  # projected palm slab vertices, (2m, 2)
 
     @property
     def pieces(self) -> int:
@@ -181,6 +182,7 @@ class GloveRenderer:
         self._lighting = Lighting.draw(rng, o.light_gain_range, o.light_period_s)
         self._background = make_background(model, camera, o.clutter_shapes, o.distractors, rng)
         self._noise = make_noise(camera, o.noise_sigma, rng)
+        self._hand_frames = HandFrames(model, self._palm_half_m)
 
     def light(self, time_s: float) -> tuple[np.ndarray, float]:
         """Unit direction towards the light (camera frame) and global gain at ``time_s``."""
@@ -202,13 +204,7 @@ class GloveRenderer:
             :attr:`RenderedFrame.labels` is ``None`` and only the label outlines that decide the
             visibility are drawn; the image and the ground truth are the same either way.
         """
-        light, gain = self.light(time_s)
-        hand = self._hand_in_camera(posture)
-        spheres = self._project_spheres(hand)
-        palm = self._palm(hand, light, gain)
-        outlines = self._outlines(hand, spheres, palm, light, gain)
-        items = self._draw_list(hand, spheres, palm)
-        image = self._draw_image(items, outlines, spheres, palm, gain, frame)
+        image, hand, spheres, items, outlines = self._drawn(posture, frame, time_s)
         label_image = self._label_image(items, outlines, full=labels)
         visible = self._visibility(label_image, items, spheres)
         occluded = tuple(n for n in FINGER_NAMES if visible[n] < OCCLUSION_THRESHOLD)
@@ -219,29 +215,47 @@ class GloveRenderer:
                            occluded=occluded, visible=visible)
         return RenderedFrame(image, label_image if labels else None, truth)
 
+    def render_image(self, posture: HandPosture, frame: int = 0, time_s: float = 0.0) -> np.ndarray:
+        """The colour image of :meth:`render` alone: no label image, no ground truth (no visibility)."""
+        return self._drawn(posture, frame, time_s)[0]
+
+    def _drawn(self, posture: HandPosture, frame: int,
+               time_s: float) -> tuple[np.ndarray, _HandInCamera, _Spheres, list[DrawItem], GloveOutlines]:
+        """The colour image and what the ground truth is made from: the points, spheres and draw list."""
+        light, gain = self.light(time_s)
+        hand = self._hand_in_camera(posture)
+        spheres = self._project_spheres(hand)
+        palm = self._palm(hand, spheres, light, gain)
+        outlines = self._outlines(hand, spheres, palm, light, gain)
+        items = self._draw_list(hand, spheres, palm)
+        return self._draw_image(items, outlines, spheres, palm, gain, frame), hand, spheres, items, outlines
+
     def _hand_in_camera(self, posture: HandPosture) -> _HandInCamera:
-        """Finger points and markers of ``posture`` in the camera frame: ``p_camera = R p_hand + t``."""
+        """Finger points, markers and palm slab of ``posture`` in the camera frame, ``p_camera = R p_hand
+        + t`` (the hand-frame points and slab are kept per finger-angle set, :class:`HandFrames`)."""
         R = np.asarray(posture.wrist.rotation)
         t = np.asarray(posture.wrist.translation_m)
-        pts_hand = hand_points_hand(self.model, np.asarray(posture.angles_rad))
-        return _HandInCamera(R, t, pts_hand, pts_hand @ R.T + t, self.model.markers_hand_m @ R.T + t)
+        hand_frame = self._hand_frames.at(np.asarray(posture.angles_rad, dtype=float))
+        return _HandInCamera(R, t, hand_frame.points_m @ R.T + t,
+                             self.model.markers_hand_m @ R.T + t, hand_frame.palm.moved(R, t))
 
     def _project_spheres(self, hand: _HandInCamera) -> _Spheres:
-        """Capsule piece ends, tips and markers, projected with their radii in one camera call."""
+        """Capsule piece ends, tips and markers, projected with their radii, and the palm slab's
+        vertices, in one camera call."""
         a_m, b_m = self._pieces.ends(hand.fingers_m, self.model)
         centres = np.concatenate([a_m, b_m, hand.fingers_m[:, 3], hand.markers_m])  # (2P + 8, 3)
-        uv, radius_px = project_spheres(self.camera, centres, self._sphere_radius_m)
-        return _Spheres(a_m, b_m, uv, radius_px, centres[:, 2] > 1e-3)
+        uv, radius_px, palm_uv = project_spheres(self.camera, centres, self._sphere_radius_m,
+                                                 hand.palm_m.vertices_m)
+        return _Spheres(a_m, b_m, uv, radius_px, centres[:, 2] > 1e-3, palm_uv)
 
-    def _palm(self, hand: _HandInCamera, light: np.ndarray, gain: float) -> _Palm:
+    def _palm(self, hand: _HandInCamera, spheres: _Spheres, light: np.ndarray, gain: float) -> _Palm:
         """The palm slab in the camera frame, its visible faces, their outlines and colours."""
-        slab = PalmSlab.in_hand(self.model, hand.points_hand_m, self._palm_half_m)
-        slab = slab.moved(hand.rotation, hand.translation_m)
+        slab = hand.palm_m
         # A face is turned to the camera when the optical centre is on its outer side: 0 > d.
         visible_face = slab.faces_to_origin()
         polygons, colours = [], []
         if np.all(slab.vertices_m[:, 2] > 1e-3):
-            uv_palm = np.round(self.camera.project(slab.vertices_m) * SCALE).astype(np.int32)
+            uv_palm = np.round(spheres.palm_uv_px * SCALE).astype(np.int32)
             cols = face_shading(slab.normals, slab.vertices_m, light, gain, self._glove_bgr).tolist()
             # (the visible faces of a convex slab do not overlap in the image: no order among them)
             for k in np.flatnonzero(visible_face):
@@ -258,11 +272,11 @@ class GloveRenderer:
                                  spheres.radius_px[P:2 * P], bright, self._pieces.round_ends)
         centres = np.concatenate([hand.fingers_m[:, 3], hand.markers_m])
         sph_cols, sph_e = sphere_shading(centres, self._sphere_bgr, light, gain, 255.0)
-        tips, markers = spheres.tips(), spheres.markers()
-        tip_circles = sphere_circles(spheres.uv_px[tips], spheres.radius_px[tips], sph_e[:5])
-        mk_circles = sphere_circles(spheres.uv_px[markers], spheres.radius_px[markers], sph_e[5:])
-        return GloveOutlines(polys, cap_cols.tolist(), tip_circles, sph_cols[:5].tolist(), mk_circles,
-                             sph_cols[5:].tolist(), palm.polygons, palm.colours)
+        spheres_only = slice(2 * P, None)  # the tips, then the markers
+        circles = sphere_circles(spheres.uv_px[spheres_only], spheres.radius_px[spheres_only], sph_e)
+        sph_cols = sph_cols.tolist()
+        return GloveOutlines(polys, cap_cols.tolist(), circles[:5], sph_cols[:5], circles[5:],
+                             sph_cols[5:], palm.polygons, palm.colours)
 
     def _draw_list(self, hand: _HandInCamera, spheres: _Spheres, palm: _Palm) -> list[DrawItem]:
         """The sorted draw list: pieces and tips behind or in front of the palm, the palm, the markers.
@@ -274,20 +288,22 @@ class GloveRenderer:
         mid = (spheres.a_m + spheres.b_m) / 2
         tips = hand.fingers_m[:, 3]
         markers = hand.markers_m
-        front = palm.slab.in_front(np.concatenate([mid, tips]), palm.visible_face)
-        piece_front, tip_front = front[:P], front[P:]
-        piece_ok = spheres.in_front[:P] & spheres.in_front[P:2 * P]
+        centres = np.concatenate([mid, tips])  # pieces, then tips
+        # Python lists, read item by item below (indexing NumPy arrays one element at a time is slow)
+        front = palm.slab.in_front(centres, palm.visible_face).tolist()
+        neg_depth = (-centres[:, 2]).tolist()
+        drawn = spheres.in_front.tolist()  # piece starts, piece ends, tips, markers
         behind, ahead = DrawGroup.BEHIND_PALM, DrawGroup.IN_FRONT
-        items = [DrawItem(ahead if piece_front[p] else behind, -mid[p, 2], DrawKind.PIECE, int(p))
-                 for p in np.flatnonzero(piece_ok)]
+        items = [DrawItem(ahead if front[p] else behind, neg_depth[p], DrawKind.PIECE, p)
+                 for p in range(P) if drawn[p] and drawn[P + p]]
         for i in range(5):
-            if spheres.in_front[2 * P + i]:
-                items.append(DrawItem(ahead if tip_front[i] else behind, -tips[i, 2], DrawKind.TIP, i))
+            if drawn[2 * P + i]:
+                items.append(DrawItem(ahead if front[P + i] else behind, neg_depth[P + i], DrawKind.TIP, i))
         if palm.polygons:
             items.append(DrawItem(DrawGroup.PALM, 0.0, DrawKind.PALM, 0))
         if palm.visible_face[0]:  # the back of the hand faces the camera
             for k in range(3):
-                if spheres.in_front[2 * P + 5 + k]:
+                if drawn[2 * P + 5 + k]:
                     depth = markers[k, 2] - model.marker_radius_m
                     items.append(DrawItem(ahead, -depth, DrawKind.MARKER, k))
         return sort_draw_list(items)
@@ -348,17 +364,21 @@ def render_posture(model: HandModel, camera: PinholeCamera, posture: HandPosture
 
 
 def render_sequence(sequence, model: HandModel, camera: PinholeCamera,
-                    options: RenderOptions | None = None,
-                    seed: int = 0) -> Iterator[tuple[np.ndarray, TrackFrame]]:
+                    options: RenderOptions | None = None, seed: int = 0,
+                    truth: bool = True) -> Iterator[tuple[np.ndarray, TrackFrame | None]]:
     """Render a :class:`~handposture.sequences.Sequence` frame by frame, in memory.
 
     Yields
     ------
     (image_bgr, truth):
-        (H, W, 3) uint8 image and its :class:`TrackFrame` ground truth, for frames 0..N-1.
+        (H, W, 3) uint8 image and its :class:`TrackFrame` ground truth, for frames 0..N-1; with
+        ``truth=False`` the truth is ``None`` and not computed (the images are the same).
     """
     renderer = GloveRenderer(model, camera, options, seed)
     for i in range(len(sequence)):
+        if not truth:
+            yield renderer.render_image(sequence.posture(i), frame=i, time_s=sequence.time_s(i)), None
+            continue
         # No label image: only the image and the truth are yielded, and they do not depend on it.
         out = renderer.render(sequence.posture(i), frame=i, time_s=sequence.time_s(i), labels=False)
         yield out.image_bgr, out.truth
