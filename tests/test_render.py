@@ -18,6 +18,7 @@ from handposture.render import (
     default_camera,
     render_kind,
     render_posture,
+    render_sequence,
 )
 from handposture.sequences import BASE_VIEW_ROTATION, make_sequence
 from handposture.track import TrackFrame
@@ -191,3 +192,13 @@ def test_bad_options_raise(kwargs):
 def test_bad_kind_raises_before_any_frame():
     with pytest.raises(HandPostureError, match="unknown sequence kind"):
         render_kind("salute", 3)
+
+
+def test_images_without_the_truth_are_the_same_images(model, camera):
+    seq = make_sequence("wave", model, camera, 6, seed=2)
+    with_truth = list(render_sequence(seq, model, camera, RenderOptions(), 2))
+    without = list(render_sequence(seq, model, camera, RenderOptions(), 2, truth=False))
+    assert len(with_truth) == len(without) == 6
+    assert all(isinstance(t, TrackFrame) for _, t in with_truth)
+    assert all(t is None for _, t in without)
+    assert all(np.array_equal(a, b) for (a, _), (b, _) in zip(with_truth, without, strict=True))

@@ -109,9 +109,9 @@ def track_demonstration(
     from handposture.tracker import HandTracker
 
     tracker = HandTracker(model, camera)
-    images = render_sequence(demo.sequence, model, camera, options, seed)
+    images = render_sequence(demo.sequence, model, camera, options, seed, truth=False)
     start = time.perf_counter()
-    for i, (image, _truth) in enumerate(images):
+    for i, (image, _) in enumerate(images):
         t0 = time.perf_counter()
         render_s += t0 - start
         frames.append(tracker.track(image, frame=i, time_s=demo.sequence.time_s(i)))
