@@ -112,8 +112,9 @@ class CueTracker:
         """Detect the cues of a new frame and update the tracking state.
 
         The palm dots are searched in one window around their predictions (:meth:`_track_palm`), or,
-        when the palm is lost, in the whole frame (:meth:`_acquire_palm`); then the tips, each in its
-        window (:meth:`_track_tips`); last the state moves on (:meth:`_advance`).
+        when the palm is lost, in the whole frame (:meth:`_acquire_palm`); then, when all three are
+        found, the tips, each in its window (:meth:`_track_tips`); last the state moves on
+        (:meth:`_advance`).
         """
         d = self.detector
         pred, radius = self._predicted(prediction)
@@ -126,7 +127,9 @@ class CueTracker:
             full_frame = True
             shared = (cv2.cvtColor(image_bgr, cv2.COLOR_BGR2HSV), (0, 0, d.width, d.height))
             candidates = self._acquire_palm(image_bgr, shared, found)
-        self._track_tips(image_bgr, pred, radius, full_frame, shared, found)
+        if all_finite(found.uv[:3]):
+            # Without the three dots the frame has no palm pose (it is lost) and its tips serve nothing.
+            self._track_tips(image_bgr, pred, radius, full_frame, shared, found)
         seen = self._advance(found)
         return CueSet(found.uv, seen, np.where(seen, found.confidence, 0.0), found.radius, full_frame,
                       *(candidates if candidates is not None else (None, None, None)),

@@ -159,3 +159,17 @@ def test_a_tip_the_posture_does_not_follow_is_found_on_its_own_track(model, scen
     fresh.lost[3 + 2] = 1
     cues = fresh.update(img, CuePrediction(far))
     assert not cues.tip_seen[2]
+
+
+def test_without_the_three_palm_dots_no_tip_is_searched(model, scene):
+    img, tips, palm = scene
+    tracker = CueTracker(model, (640, 480))
+    assert tracker.update(img).seen.all()
+    glove = tuple(int(v) for v in model.glove_color_rgb[::-1])
+    two_dots = img.copy()
+    _disk(two_dots, palm[2], 9.0, glove)       # the palm turned away: a frame without a pose
+    cues = tracker.update(two_dots)
+    assert cues.palm_seen.sum() == 2 and not cues.tip_seen.any()
+    cues = tracker.update(img)                 # the dots back: the tips are found again
+    assert cues.seen.all()
+    assert np.max(np.linalg.norm(cues.tip_uv_px - tips, axis=1)) < 0.25
