@@ -31,6 +31,7 @@ from ..experiments.trials import (
     trial_grasp,
     with_trial_glove_camera,
 )
+from ..live.metrics import percentiles_ms
 from ..live.session import LiveSession
 
 #: Seeds of the samples (the first is also played with the slowed tracker).
@@ -72,7 +73,7 @@ def _seed(seed: int, config: TrialConfig, tmp: Path, slow: bool) -> dict:
     folder = tmp / f"seed{seed}"
     obj, G, t_close = _render(seed, config, folder)
     live = _live(folder, config)
-    row = {"seed": seed, **_figures(live)}
+    row = {"seed": seed, **_figures(live), "_latency_s": live.latency_s}
     judged = judge_grasp(live.log, obj, _scene(config.robot).table, G, t_close, config)
     row["live_reason"] = judged.reason
     row["live_success"] = judged.success
@@ -93,9 +94,10 @@ def run(quick: bool = False, progress=None) -> dict:
             if progress:
                 progress(f"bench live: seed {seed} (render, live in real time, offline trial)")
             rows.append(_seed(seed, config, Path(tmp), slow=i == 0))
+    pooled = [v for r in rows for v in r.pop("_latency_s")]
     return {"source": "640x480, 30 fps, --realtime", "feature_set": "3", "control_rate_hz": 100.0,
             "targets": {"latency_ms_p50": 10.0, "latency_ms_p99": 30.0, "missed_deadlines": 0},
-            "seeds": rows}
+            "seeds": rows, "all_frames_latency_ms": percentiles_ms(pooled)}
 
 
 def table(results: dict) -> str:
@@ -119,4 +121,8 @@ def table(results: dict) -> str:
                          f"{s['frames_published']} frames dropped, latency p50 {s['latency_ms']['p50']:.1f} "
                          f"/ p99 {s['latency_ms']['p99']:.1f} / max {s['latency_ms']['max']:.1f} ms, "
                          f"{s['missed_deadlines']} missed deadlines")
+    if "all_frames_latency_ms" in results:
+        a = results["all_frames_latency_ms"]
+        lines.append(f" all {a['p50']:>7.1f} {a['p95']:>6.1f} {a['p99']:>6.1f}  (every frame of the "
+                     f"{len(results['seeds'])} runs, n {a['n']}; max {a['max']:.1f} ms)")
     return "\n".join(lines)

@@ -111,6 +111,8 @@ class LiveResult:
     hold_events: int = 0
     desired_frames: int = 0
     events: list[str] = field(default_factory=list)
+    #: Every frame's glass-to-command latency (seconds), in the order the commands were sent.
+    latency_s: tuple[float, ...] = ()
 
 
 def _arm_start(robot: RobotInterface, arm, state: DesiredState, guard=None) -> None:
@@ -248,7 +250,7 @@ def run_live(capture: LatestFrame, tracker, estimator: CausalDesiredGrasp, contr
     log = step_log_to_simulation_log(run.control, capture.start_time_s) if len(run.control.log) else None
     measures = _measures(run, capture)
     return LiveResult(run.frames, log, measures, reason, interrupted, run.hold_events,
-                      estimator.tracked, run.events)
+                      estimator.tracked, run.events, tuple(run.control.log.latency_s))
 
 
 def _measures(run: _Run, capture: LatestFrame) -> dict:
