@@ -32,11 +32,13 @@ def _records(tracker, images):
     return out
 
 
-def test_worker_tracks_exactly_as_in_process(frames):
+@pytest.mark.parametrize("spin", [False, True])
+def test_worker_tracks_exactly_as_in_process(frames, spin):
     model, camera, images = frames
     expected = _records(HandTracker(model, camera), images)
-    with TrackerProcess(HandTracker(model, camera)) as worker:
+    with TrackerProcess(HandTracker(model, camera), spin=spin) as worker:
         got = _records(worker, images)
+    assert not worker._process.is_alive()
     assert sum(r.ok for r in expected) >= 10
     for a, b in zip(expected, got, strict=True):
         assert a.ok == b.ok

@@ -47,6 +47,9 @@ def register(sub) -> None:
                         "after 0.25 s)")
     p.add_argument("--tracker-delay-ms", type=float, default=0.0, metavar="MS",
                    help="slow the tracker to MS milliseconds a frame (to test frame dropping)")
+    p.add_argument("--no-spin", action="store_true",
+                   help="let the tracker's process sleep between frames (default: it polls for them, "
+                        "keeping a core busy for about 1 ms less latency a frame)")
     p.set_defaults(func=run)
 
 
@@ -88,7 +91,7 @@ def run(args) -> int:
                           setup=load_setup(args.setup), camera=camera, solver=args.solver,
                           rate_hz=args.rate, timeout_s=args.timeout,
                           tracker_delay_s=args.tracker_delay_ms / 1000.0, mapping=args.mapping,
-                          anchor=anchor)
+                          anchor=anchor, tracker_spin=not args.no_spin)
     capture = session.open(source, realtime=args.realtime, fps=args.fps)
     tracker = HandTracker(model, camera)
     say = lambda message: print(f"live: {message}", file=sys.stderr, flush=True)  # noqa: E731

@@ -77,6 +77,9 @@ class LiveConfig:
     tracker_process:
         Track in a worker process (:class:`~servo.live.tracker_process.TrackerProcess`), off the
         control thread's interpreter (the tracker must be picklable).
+    tracker_spin:
+        The worker process polls for frames instead of sleeping between them (a core kept busy for
+        about a millisecond less latency a frame; see :class:`~servo.live.tracker_process.TrackerProcess`).
     """
 
     control_rate_hz: float = 100.0
@@ -86,6 +89,7 @@ class LiveConfig:
     max_duration_s: float = 3600.0
     tracker_delay_s: float = 0.0
     tracker_process: bool = True
+    tracker_spin: bool = True
 
     def __post_init__(self):
         check_fields(self, ("control_rate_hz", "horizon_s", "hold_after_s", "source_timeout_s",
@@ -232,7 +236,7 @@ def run_live(capture: LatestFrame, tracker, estimator: CausalDesiredGrasp, contr
     interrupted, worker = False, None
     try:
         if cfg.tracker_process:
-            run.tracker = worker = TrackerProcess(tracker)
+            run.tracker = worker = TrackerProcess(tracker, spin=cfg.tracker_spin)
         capture.start()
         reason = run.loop()
     except KeyboardInterrupt:

@@ -54,6 +54,8 @@ class LiveSession:
     rate_hz: float = 100.0
     timeout_s: float = 3.0
     tracker_delay_s: float = 0.0
+    #: The tracker's worker process polls for frames (a core kept busy) instead of sleeping.
+    tracker_spin: bool = True
     robot: RobotInterface | None = None
     table_limit: bool = True
     pose_task: bool = True
@@ -67,7 +69,7 @@ class LiveSession:
             raise ControllerConfigError(f"live mapping must be 'relative' or 'absolute', "
                                         f"got {self.mapping!r}")
         self.config = LiveConfig(control_rate_hz=self.rate_hz, source_timeout_s=self.timeout_s,
-                                 tracker_delay_s=self.tracker_delay_s)
+                                 tracker_delay_s=self.tracker_delay_s, tracker_spin=self.tracker_spin)
         if self.robot is None:
             self.robot = SimulatedArm(self.arm)
 

@@ -57,8 +57,9 @@ def _attach(names: list[str], shape: tuple, dtype: str) -> list:
     return out
 
 
-def _serve(conn, tracker) -> None:
-    """The worker: track each frame of a slot, answer, then settle; until ``stop`` or a closed pipe."""
+def _serve(conn, tracker, spin: bool = False) -> None:
+    """The worker: track each frame of a slot, answer, then settle; until ``stop`` or a closed pipe.
+    With ``spin`` it polls the pipe between frames instead of sleeping on it."""
     import cv2
 
     signal.signal(signal.SIGINT, signal.SIG_IGN)
@@ -68,6 +69,8 @@ def _serve(conn, tracker) -> None:
     try:
         while True:
             try:
+                while spin and not conn.poll(0):
+                    pass
                 message = conn.recv()
             except EOFError:
                 return
@@ -112,12 +115,18 @@ class TrackerProcess:
     tracker:
         A picklable tracker (:class:`handposture.tracker.HandTracker`); the worker gets a copy, so the
         parent's object is left as it was.
+    spin:
+        The worker polls for the next frame instead of sleeping until it comes: it keeps a core busy,
+        and in exchange a frame meets a process already running, its caches warm. Measured on the
+        live bench (two rounds, six demonstrations each, interleaved with sleeping): tracker 6.1-8.0
+        against 6.9-9.5 ms a frame, latency p50 lower on every seed by 0.7-2.0 ms, p99 9.6-15.2
+        against 9.7-24.8 ms.
     """
 
-    def __init__(self, tracker):
+    def __init__(self, tracker, spin: bool = False):
         ctx = multiprocessing.get_context("spawn")
         self._conn, child = ctx.Pipe()
-        self._process = ctx.Process(target=_serve, args=(child, tracker), daemon=True,
+        self._process = ctx.Process(target=_serve, args=(child, tracker, spin), daemon=True,
                                     name="handservo-tracker")
         self._slots: list = []
         self._next = 0
