@@ -25,6 +25,7 @@ its own core, and the main process keeps the capture and control threads.
 from __future__ import annotations
 
 import multiprocessing
+import os
 import signal
 import threading
 from multiprocessing.shared_memory import SharedMemory
@@ -70,7 +71,9 @@ def _serve(conn, tracker, spin: bool = False) -> None:
         while True:
             try:
                 while spin and not conn.poll(0):
-                    pass
+                    # Polling, but giving way to any other thread ready on this core (the parent's
+                    # threads: one may hold the interpreter lock the control thread waits for).
+                    os.sched_yield()
                 message = conn.recv()
             except EOFError:
                 return
