@@ -89,8 +89,7 @@ def _align_to_axis(d) -> np.ndarray:
     s = math.hypot(dx, dy)
     if s < 1e-15:
         return np.eye(3) if dz > 0 else np.diag([1.0, -1.0, -1.0])
-    kx, ky, kz = dy / s, -dx / s, 0.0
-    K = np.array([[0.0, -kz, ky], [kz, 0.0, -kx], [-ky, kx, 0.0]])  # so3.skew of the axis, written out
+    K = so3.skew((dy / s, -dx / s, 0.0))
     return np.eye(3) + s * K + (1.0 - dz) * (K @ K)
 
 

@@ -50,8 +50,11 @@ def skew(w: np.ndarray) -> np.ndarray:
     """
     w = np.asarray(w, dtype=float)
     x, y, z = w[..., 0], w[..., 1], w[..., 2]
-    o = np.zeros_like(x)
-    return np.stack([np.stack([o, -z, y], -1), np.stack([z, o, -x], -1), np.stack([-y, x, o], -1)], -2)
+    out = np.zeros(w.shape[:-1] + (3, 3))  # filled in place: one array, not four stacks
+    out[..., 0, 1], out[..., 0, 2] = -z, y
+    out[..., 1, 0], out[..., 1, 2] = z, -x
+    out[..., 2, 0], out[..., 2, 1] = -y, x
+    return out
 
 
 def vee(W: np.ndarray) -> np.ndarray:

@@ -45,6 +45,14 @@ PROBE_STEPS_PX = (2.0,)
 OCCLUSION_MARGIN_PTS = 3
 
 
+def point_distances(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """(M, N): ``|b_j - a_i| = sqrt(dx^2 + dy^2)`` for points ``a`` (M, 2) and ``b`` (N, 2), one
+    coordinate at a time (the operations of ``numpy.linalg.norm`` over a length-2 axis, without the
+    slow reduction over it)."""
+    dx = np.subtract.outer(b[:, 0], a[:, 0]).T
+    dy = np.subtract.outer(b[:, 1], a[:, 1]).T
+    return np.sqrt(dx * dx + dy * dy)
+
 def _away_from_occlusion(free: np.ndarray, margin: int) -> np.ndarray:
     """``free`` (a closed outline's flags) with ``margin`` points on each side of every non-free
     point cleared as well (a circular dilation of the non-free points by ``margin``)."""

@@ -26,7 +26,7 @@ import math
 
 import numpy as np
 
-from .tip_circle import arc_span_deg
+from .tip_circle import arc_span_deg, point_distances
 
 #: Outline points this close to a candidate circle (pixels) are its inliers.
 INLIER_PX = 0.8
@@ -94,15 +94,6 @@ def _refine(pts: np.ndarray, c: np.ndarray, r: float) -> np.ndarray:
     return c
 
 
-def _distances(centres: np.ndarray, pts: np.ndarray) -> np.ndarray:
-    """(M, N): ``|p_j - c_i| = sqrt(dx^2 + dy^2)`` for ``centres`` (M, 2) and ``pts`` (N, 2), one
-    coordinate at a time (the same two squares and sum as ``((p - c) ** 2).sum(-1)``, without its
-    slow reduction over a length-2 axis)."""
-    dx = np.subtract.outer(pts[:, 0], centres[:, 0]).T
-    dy = np.subtract.outer(pts[:, 1], centres[:, 1]).T
-    return np.sqrt(dx * dx + dy * dy)
-
-
 def known_radius_centre(outline: np.ndarray, radius_px: float, centroid: np.ndarray) -> np.ndarray | None:
     """The centre (2,) of the disk of radius ``radius_px`` that the most of ``outline`` (N, 2) lies
     on (module docstring), or None when no arc of it is long enough."""
@@ -113,7 +104,7 @@ def known_radius_centre(outline: np.ndarray, radius_px: float, centroid: np.ndar
     cands = _candidates(_subsample(pts, CANDIDATE_POINTS), r, np.asarray(centroid, float))
     if not len(cands):
         return None
-    dist = _distances(cands, pts)   # (M, N)
+    dist = point_distances(cands, pts)   # (M, N)
     score = (np.abs(dist - r) <= INLIER_PX).sum(1)
     best = int(np.argmax(score))
     inliers = pts[np.abs(dist[best] - r) <= INLIER_PX]

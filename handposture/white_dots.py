@@ -17,7 +17,7 @@ import cv2
 import numpy as np
 
 from .color_model import CueColors
-from .tip_circle import fit_circle
+from .tip_circle import fit_circle, point_distances
 
 
 def components(mask: np.ndarray, connectivity: int):
@@ -153,11 +153,8 @@ def _distinct_cores(vals: np.ndarray, seed_v: float, peak: float, area: int) -> 
         if big.size < 2:
             continue
         c = cc[1 + big]
-        # The distances between cores, sqrt(du^2 + dv^2) (numpy.linalg.norm's operations over the
-        # pair axis, without its overhead); the smallest between two cores.
-        du, dv = c[:, None, 0] - c[None, :, 0], c[:, None, 1] - c[None, :, 1]
-        d = np.sqrt(du * du + dv * dv)
-        d[np.diag_indices(big.size)] = np.inf
+        d = point_distances(c, c)
+        d[np.diag_indices(big.size)] = np.inf  # the smallest distance between two cores
         sep = 2.0 * np.sqrt(area / (np.pi * big.size))
         if np.min(d) >= 0.6 * sep:
             return c
