@@ -67,13 +67,14 @@ def _figures(result) -> dict:
             "feature_error_px_rms": m["feature_error_px_rms"], "end_reason": result.end_reason}
 
 
-def _seed(seed: int, config: TrialConfig, tmp: Path, slow: bool) -> dict:
-    """One seed live and offline, on the same demonstration (the trial's glove camera and operator)."""
+def _seed(seed: int, config: TrialConfig, tmp: Path, slow: bool) -> tuple[dict, tuple[float, ...]]:
+    """One seed live and offline, on the same demonstration (the trial's glove camera and operator):
+    its row and the live run's latency of every frame (seconds)."""
     config = with_trial_glove_camera(seed, config, _setup(config.setup_path))
     folder = tmp / f"seed{seed}"
     obj, G, t_close = _render(seed, config, folder)
     live = _live(folder, config)
-    row = {"seed": seed, **_figures(live), "_latency_s": live.latency_s}
+    row = {"seed": seed, **_figures(live)}
     judged = judge_grasp(live.log, obj, _scene(config.robot).table, G, t_close, config)
     row["live_reason"] = judged.reason
     row["live_success"] = judged.success
@@ -82,19 +83,20 @@ def _seed(seed: int, config: TrialConfig, tmp: Path, slow: bool) -> dict:
     row["offline_success"], row["offline_reason"] = bool(offline.success), offline.reason
     if slow:
         row["slow_tracker"] = _figures(_live(folder, config, SLOW_TRACKER_S))
-    return row
+    return row, live.latency_s
 
 
 def run(quick: bool = False, progress=None) -> dict:
     config = TrialConfig(feature_sets=("3",))
     seeds = SEEDS[:1] if quick else SEEDS
-    rows = []
+    rows, pooled = [], []
     with tempfile.TemporaryDirectory(prefix="handservo-bench-live-") as tmp:
         for i, seed in enumerate(seeds):
             if progress:
                 progress(f"bench live: seed {seed} (render, live in real time, offline trial)")
-            rows.append(_seed(seed, config, Path(tmp), slow=i == 0))
-    pooled = [v for r in rows for v in r.pop("_latency_s")]
+            row, latency_s = _seed(seed, config, Path(tmp), slow=i == 0)
+            rows.append(row)
+            pooled.extend(latency_s)
     return {"source": "640x480, 30 fps, --realtime", "feature_set": "3", "control_rate_hz": 100.0,
             "targets": {"latency_ms_p50": 10.0, "latency_ms_p99": 30.0, "missed_deadlines": 0},
             "seeds": rows, "all_frames_latency_ms": percentiles_ms(pooled)}

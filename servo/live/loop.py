@@ -18,7 +18,7 @@ source has delivered no frame for ``source_timeout_s``; after ``hold_after_s`` w
 already holds (zero velocity). Whatever the end, the arm is stopped before :func:`run_live` returns
 or raises. Python's thread switch interval is lowered during the run (:data:`SWITCH_INTERVAL_S`) so
 that the control thread gets the interpreter within a fraction of a millisecond of its deadline, and
-OpenCV keeps to one worker thread (:data:`TRACKER_CV_THREADS`).
+OpenCV keeps to one worker thread (:data:`~servo.live.tracker_process.TRACKER_CV_THREADS`).
 """
 
 from __future__ import annotations
@@ -44,15 +44,10 @@ from .control import ControlThread, Mailbox
 from .metrics import live_measures
 from .robot_interface import RobotInterface
 from .source import LatestFrame
-from .tracker_process import TrackerProcess, TrackerProcessError
+from .tracker_process import TRACKER_CV_THREADS, TrackerProcess, TrackerProcessError
 
 #: Python's thread switch interval during a live run, seconds (the default is 5 ms).
 SWITCH_INTERVAL_S = 2e-4
-
-#: OpenCV worker threads during a live run: one, so that the tracker's image operations leave a core
-#: to the control and capture threads (on two cores, OpenCV's pool took both and the control thread
-#: waited for the scheduler: several milliseconds of jitter).
-TRACKER_CV_THREADS = 1
 
 #: How long the main thread waits for a frame before checking the source and the end, seconds.
 POLL_S = 0.02

@@ -41,8 +41,11 @@ START_TIMEOUT_S = 120.0
 #: How long one frame may take before the worker is declared stuck, seconds.
 FRAME_TIMEOUT_S = 30.0
 
-#: OpenCV worker threads in the tracker's process (one: the other core is the control thread's).
-CV_THREADS = 1
+#: OpenCV worker threads of the tracker, in its process or in the live loop's: one, so that the
+#: tracker's image operations leave a core to the control and capture threads (on two cores,
+#: OpenCV's pool took both and the control thread waited for the scheduler: several milliseconds of
+#: jitter).
+TRACKER_CV_THREADS = 1
 
 
 class TrackerProcessError(ServoError):
@@ -58,13 +61,19 @@ def _attach(names: list[str], shape: tuple, dtype: str) -> list:
     return out
 
 
+def _detach(slots: list) -> None:
+    """Close the worker's views of the parent's frame slots (the parent unlinks them)."""
+    for shm, _ in slots:
+        shm.close()
+
+
 def _serve(conn, tracker, spin: bool = False) -> None:
     """The worker: track each frame of a slot, answer, then settle; until ``stop`` or a closed pipe.
     With ``spin`` it polls the pipe between frames instead of sleeping on it."""
     import cv2
 
     signal.signal(signal.SIGINT, signal.SIG_IGN)
-    cv2.setNumThreads(CV_THREADS)
+    cv2.setNumThreads(TRACKER_CV_THREADS)
     slots: list = []
     conn.send(("ready", None))
     try:
@@ -80,8 +89,7 @@ def _serve(conn, tracker, spin: bool = False) -> None:
             if message[0] == "stop":
                 return
             if message[0] == "slots":
-                for shm, _ in slots:
-                    shm.close()
+                _detach(slots)
                 slots = _attach(*message[1:])
                 continue
             _, slot, frame, time_s = message
@@ -93,8 +101,7 @@ def _serve(conn, tracker, spin: bool = False) -> None:
             conn.send(("ok", record))
             tracker.settle()
     finally:
-        for shm, _ in slots:
-            shm.close()
+        _detach(slots)
 
 
 def _start_without_sigint(process) -> None:
