@@ -365,10 +365,12 @@ class HandTracker:
         out = smoothed if self.smoothing else raw
         self.previous = raw
         fingers_cam, markers_cam = self.fk(out.wrist.rotation, out.wrist.translation_m, out.angles_rad)
+        fitted_tips = fingers_cam[:, 3] if out is raw else self.fk(R, t, q)[0][:, 3]
         return TrackFrame(frame=frame, time_s=time_s, ok=True, posture=out, points_camera_m=fingers_cam,
                           markers_camera_m=markers_cam, palm_cues_px=cues.palm_uv_px,
                           tip_cues_px=cues.tip_uv_px, occluded=tuple(occluded), warnings=tuple(warnings),
-                          tip_sigma_m=self._tip_sigmas(fingers_cam[:, 3], along, seen),
+                          tip_sigma_m=self._tip_sigmas(fingers_cam[:, 3], along, seen,
+                                                       self._cue_misses(fitted_tips, cues)),
                           tip_mean_camera_m=(mean_m - t) @ R @ out.wrist.rotation.T + out.wrist.translation_m)
 
     def _fit_seen_tips(self, image_bgr, cues: CueSet, cue_pred, R, t, q_pred, warnings: list[str]):
@@ -415,14 +417,24 @@ class HandTracker:
                 warnings.append(f"{FINGER_NAMES[k]} tip not seen but not hidden by the hand model")
         return occluded
 
-    def _tip_sigmas(self, tips_camera_m: np.ndarray, along_m: np.ndarray, seen: np.ndarray) -> np.ndarray:
+    def _cue_misses(self, tips_camera_m: np.ndarray, cues: CueSet) -> np.ndarray:
+        """(5,): the distance of each fitted tip from its cue's line of sight ``d``,
+        ``e = |p - (p.d) d|`` (m): zero for a tip placed on it, the miss of a cue out of the hand's
+        reach, whose "nearest posture" is no measurement of the tip."""
+        p = np.asarray(tips_camera_m, float)
+        d = self.search.tip_rays(cues)
+        return np.linalg.norm(p - np.sum(p * d, axis=1, keepdims=True) * d, axis=1)
+
+    def _tip_sigmas(self, tips_camera_m: np.ndarray, along_m: np.ndarray, seen: np.ndarray,
+                    miss_m: np.ndarray) -> np.ndarray:
         """(5, 2): each tip's standard deviation along its line of sight and across it (m).
 
-        Across: the cue's centre error, :data:`CUE_SIGMA_PX` at the tip's distance. Along: the spread
-        of the single cue's family (at least the across value); a tip not seen, or whose family
-        reaches nothing, :data:`UNSEEN_SIGMA_M` both ways."""
+        Across: the cue's centre error, :data:`CUE_SIGMA_PX` at the tip's distance, combined with the
+        fitted tip's miss of its cue's line of sight ``e`` (:meth:`_cue_misses`),
+        ``sqrt(s_c^2 + e^2)``. Along: the spread of the single cue's family, at least the across
+        value; a tip not seen, or whose family reaches nothing, :data:`UNSEEN_SIGMA_M` both ways."""
         dist = np.linalg.norm(tips_camera_m, axis=1)
-        across = dist * CUE_SIGMA_PX / self.camera.fx
+        across = np.hypot(dist * CUE_SIGMA_PX / self.camera.fx, np.nan_to_num(miss_m, nan=UNSEEN_SIGMA_M))
         along = np.where(np.isfinite(along_m), np.maximum(along_m, across), UNSEEN_SIGMA_M)
         out = np.column_stack([along, across])
         out[~np.asarray(seen, bool)] = UNSEEN_SIGMA_M

@@ -125,3 +125,31 @@ def test_deferred_colour_updates_give_the_same_track():
         c = lazy.track(img, i, i / 30, defer=True)
         assert json.dumps(a.to_json(model)) == json.dumps(b.to_json(model)) == json.dumps(c.to_json(model))
     assert pending >= 3                                   # confident frames were deferred
+
+
+def test_tip_sigma_across_counts_the_fitted_tip_miss_of_its_line_of_sight():
+    """A tip whose cue the hand cannot reach keeps a "nearest posture" off its line of sight: its
+    stated across deviation is at least that miss (|p x d| for the unit line of sight d), so the
+    grasp's fusion does not take it for a measurement; a tip on its line keeps the cue's error."""
+    from handposture.render import default_camera
+
+    model = load_hand_model()
+    camera = default_camera()
+    tracker = HandTracker(model, camera)
+    rng = np.random.default_rng(3)
+    tips = rng.normal([0.0, 0.0, 0.7], 0.05, (5, 3))
+    rays = tips / np.linalg.norm(tips, axis=1, keepdims=True)
+    offset = np.array([0.0, 0.0, 0.0, 0.025, 0.004])  # the ring and little tips off their rays
+    side = np.cross(rays, [0.0, 1.0, 0.0])
+    side /= np.linalg.norm(side, axis=1, keepdims=True)
+    fitted = tips + offset[:, None] * side
+    miss = np.linalg.norm(np.cross(fitted, rays), axis=1)
+    assert np.allclose(miss, offset, atol=1e-12)
+    seen = np.array([True, True, True, True, True])
+    sigma = tracker._tip_sigmas(fitted, np.full(5, 0.01), seen, miss)
+    cue = np.linalg.norm(fitted, axis=1) * 0.5 / camera.fx
+    assert np.allclose(sigma[:, 1], np.hypot(cue, offset))
+    assert sigma[3, 1] >= 0.025 and sigma[3, 0] >= sigma[3, 1]
+    assert np.allclose(sigma[:3, 1], cue[:3])
+    seen[4] = False
+    assert np.all(tracker._tip_sigmas(fitted, np.full(5, 0.01), seen, miss)[4] == 0.03)
