@@ -5,8 +5,11 @@ the 3-point axis errors went from 1.8 and 3.0 to 0.4 and 0.8 degrees, the outcom
 again when the grasp point did (the midpoint of the fused tips: the 3-point lateral errors went from
 0.5 and 4.5 to 3.0 and 1.1 mm, the outcomes stayed; perfect tracking still succeeds in 100 of 100
 trials), and when the aperture came from the fused tips' distance (the complementary filter of
-:mod:`servo.teleop.tip_fusion`: bracket margins moved by 0.01-0.02 mm, the outcomes stayed); they
-must not move otherwise.
+:mod:`servo.teleop.tip_fusion`: bracket margins moved by 0.01-0.02 mm, the outcomes stayed), and
+when the closing hold came to take the grasp from the closing's onset, averaged over the frames
+before it (:func:`servo.teleop.grasp.hold_closing_axis`: the 3-point axis errors went from 0.43 and
+0.80 to 0.31 and 0.35 degrees, the outcomes stayed; perfect tracking succeeds in 200 of 200 trials of
+seeds 0-99 with 3 and 4 points); they must not move otherwise.
 
 A change in the controller, the desired trajectory, the demonstration or the grasp judgement that
 alters the maths shows here first; a change that only moves code leaves every number bit-identical
@@ -24,18 +27,18 @@ from servo.experiments.trials import run_trials
 #: (seed, feature set) -> success, reason, lateral error (mm), axis error (deg), bracket margin (mm),
 #: feature error RMS (px), position error RMS (mm).
 PINNED = {
-    (0, '2'): (False, "TCP 47.7 mm aside of the grasp point; TCP 31.8 mm off along the approach",
-               47.69568155847664, 5.970237259328593, 3.3644433142815435,
-               0.9844146323247847, 47.65112633151263),
+    (0, '2'): (False, 'TCP 47.5 mm aside of the grasp point; TCP 32.0 mm off along the approach',
+               47.49176187045862, 5.937766758498879, 3.265698674656023,
+               0.9844440008975923, 47.64992381799166),
     (0, '3'): (True, None,
-               3.0257679344664057, 0.43066213193557723, 12.234959603923414,
-               0.9064194984465205, 3.054590916521784),
-    (1, '2'): (False, "TCP 61.9 mm aside of the grasp point; TCP 21.1 mm off along the approach",
-               61.8790238692099, 0.35486504357727156, 11.31571479964516,
-               0.9944536926640807, 47.34243417561906),
+               3.2120746050521287, 0.3095318752766739, 12.23607949074072,
+               0.9064060878981219, 3.054134201522794),
+    (1, '2'): (False, 'TCP 61.3 mm aside of the grasp point; TCP 21.1 mm off along the approach',
+               61.31844468365261, 0.3382955429326547, 11.483974507802484,
+               0.9943364333429476, 47.32076894425807),
     (1, '3'): (True, None,
-               1.0679980723625748, 0.8003787887048547, 11.469738771789386,
-               0.9834566635110169, 3.4257157756878582),
+               1.0175494720974787, 0.35420230821197385, 11.18092598653684,
+               0.9835414269752155, 3.4259569103135146),
 }
 
 

@@ -43,6 +43,7 @@ Between frames the loop extrapolates the estimate with its rates (:meth:`Desired
 from __future__ import annotations
 
 import math
+from collections import deque
 from dataclasses import dataclass
 
 import numpy as np
@@ -53,7 +54,16 @@ from handposture.model import HandModel
 from handposture.track import TrackFrame
 
 from ..teleop.clutch import clutch_pose
-from ..teleop.grasp import GraspSample, HandGrasp, PinchHold, grasp_sample_from_hand, hand_grasp
+from ..teleop.grasp import (
+    ONSET_WINDOW_S,
+    GraspSample,
+    HandGrasp,
+    PinchHold,
+    closing_onset,
+    grasp_sample_from_hand,
+    hand_grasp,
+    settled_grasp,
+)
 from ..teleop.mapping import ServoSetup
 from ..teleop.tip_fusion import TipFusion, fused_grasp
 
@@ -156,24 +166,41 @@ class CausalDesiredGrasp:
         self._short: tuple[np.ndarray, float] | None = None  # weighted sums of (point, gap), weights
         self._fusion = TipFusion(setup.axis_smoothing_s) if setup.axis_smoothing_s > 0 else None
         self._wide_direction: np.ndarray | None = None
+        self._recent: deque[tuple[float, HandGrasp]] = deque()  # the wide frames of the onset window
         self._hold = PinchHold(setup.axis_min_gap_m)  # the closing-axis hold (see _hold_axis)
         self._t_hand: float | None = None
         self.tracked = 0
         self.held = 0
 
-    def _hold_axis(self, gap: np.ndarray, t_s: float) -> np.ndarray:
+    def _hold_axis(self, g: HandGrasp, t_s: float) -> np.ndarray:
         """The closing-axis hold on a frame's own gap, before smoothing: below ``axis_min_gap_m`` the
-        direction of the last wider gap, with this gap's length, until the tips have been that far
-        apart again for :data:`servo.teleop.grasp.HOLD_RELEASE_S` (the same
-        :class:`servo.teleop.grasp.PinchHold` as offline). Offline,
-        :func:`servo.teleop.grasp.hold_closing_axis` also keeps that wider frame's grasp point and wrist
-        pose (and holds the first frames on the next wider one); live, only the direction is held."""
+        direction the pinch had when it began to close, with this gap's length, until the tips have
+        been that far apart again for :data:`servo.teleop.grasp.HOLD_RELEASE_S` (the same
+        :class:`servo.teleop.grasp.PinchHold` as offline). The closing's onset is found among the
+        wide frames of the last :data:`servo.teleop.grasp.ONSET_WINDOW_S` and its direction averaged
+        over the frames before it as offline (:func:`servo.teleop.grasp.closing_onset`,
+        :func:`servo.teleop.grasp.settled_grasp`), where
+        :func:`servo.teleop.grasp.hold_closing_axis` also keeps that grasp point and wrist pose (and
+        holds the frames between the onset and the first narrow one); live, only the direction is
+        held, from the first narrow frame."""
+        gap = g.gap_hand_m
         length = float(np.linalg.norm(gap))
         if self.setup.axis_min_gap_m <= 0:
             return gap
-        if self._hold.apart(length, t_s, can_hold=self._wide_direction is not None):
+        was_held = self._hold.held
+        if self._hold.apart(length, t_s, can_hold=bool(self._recent)):
             self._wide_direction = gap / max(length, 1e-12)
+            self._recent.append((t_s, g))
+            keep = ONSET_WINDOW_S + 4 * self.setup.hand_smoothing_s
+            while self._recent and self._recent[0][0] < t_s - keep:
+                self._recent.popleft()
             return gap
+        if self._hold.held and not was_held and self._recent:
+            times = np.array([t for t, _ in self._recent])
+            grasps = [r for _, r in self._recent]
+            onset = closing_onset(grasps, times, len(grasps) - 1, ONSET_WINDOW_S)
+            ref = settled_grasp(grasps, times, onset, self.setup.hand_smoothing_s)
+            self._wide_direction = ref.gap_hand_m / np.linalg.norm(ref.gap_hand_m)
         return gap if self._wide_direction is None else self._wide_direction * length
 
     def _smooth_hand(self, g: HandGrasp, t_s: float, tips: np.ndarray | None = None) -> HandGrasp:
@@ -183,7 +210,7 @@ class CausalDesiredGrasp:
         kept."""
         turned = tips is not None and float(np.linalg.norm(tips[1] - tips[0])) > 1e-9
         g = fused_grasp(g, tips, None if self._fusion is None else self._fusion.slow_gap_m)
-        raw_gap = self._hold_axis(g.gap_hand_m, t_s)
+        raw_gap = self._hold_axis(g, t_s)
         tau = self.setup.hand_smoothing_s
         if tau <= 0:
             return HandGrasp(g.rotation, g.translation_m, g.point_hand_m.copy(), raw_gap, g.weight)

@@ -241,7 +241,7 @@ def desired_from_track(frames: Sequence[TrackFrame], model: HandModel, setup: Se
     grasps = [hand_grasp(f) for f in frames]
     if setup.axis_smoothing_s > 0:
         grasps = with_fused_tips(grasps, *fused_tips_and_gaps(frames, times, setup.axis_smoothing_s))
-    grasps = hold_closing_axis(grasps, setup.axis_min_gap_m, times)
+    grasps = hold_closing_axis(grasps, setup.axis_min_gap_m, times, average_s=setup.hand_smoothing_s)
     grasps = smooth_hand_grasps(times, grasps, setup.hand_smoothing_s)
     samples = [None if g is None else grasp_sample_from_hand(g, model, setup, mapping, aperture_range_m)
                for g in grasps]

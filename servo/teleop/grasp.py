@@ -171,6 +171,11 @@ def _windowed_means(t: np.ndarray, w0: np.ndarray, arrays: tuple[np.ndarray, ...
 #: (trial 78: the desired orientation turned at up to 290 deg/s after the grasp had closed).
 HOLD_RELEASE_S = 0.2
 
+#: How far before the last wide frame of a closing pinch its onset is looked for, seconds: the
+#: closing from an open pinch to ``axis_min_gap_m`` (87 -> 40 mm in about 0.2 s in the grasp
+#: demonstrations) and a little of the pause before it.
+ONSET_WINDOW_S = 0.4
+
 
 class PinchHold:
     """The closing-axis hold's state: whether each frame's tips count as apart, with the release time.
@@ -200,16 +205,25 @@ class PinchHold:
 
 def hold_closing_axis(grasps: Sequence[HandGrasp | None], min_gap_m: float,
                       times_s: Sequence[float] | None = None,
-                      release_s: float = HOLD_RELEASE_S) -> list[HandGrasp | None]:
-    """Hold the grasp pose of the last frame whose tips were ``min_gap_m`` apart or more.
+                      release_s: float = HOLD_RELEASE_S,
+                      onset_window_s: float = ONSET_WINDOW_S,
+                      average_s: float = 0.0) -> list[HandGrasp | None]:
+    """Hold the grasp pose of the frame where the pinch began to close.
 
     As a pinch closes, the thumb and index tips meet and the direction between them stops being a
-    grasp axis (with a tracker's centimetre of depth error it can swing by any angle), and the hand
-    turns little. For frames whose tip gap is shorter, the wrist pose, grasp point and axis direction
-    of the last wider frame are kept (the next wider one before the first) with the frame's own gap
-    length: the gripper closes where the pinch began to close. Once held, the pinch is let go only
-    when the tips have stayed ``min_gap_m`` apart for ``release_s`` (frame times ``times_s``; 30 fps
-    without them): the frames before that are held too (:class:`PinchHold`).
+    grasp axis (with a tracker's centimetre of depth error it can swing by any angle; the fingers
+    curl, so even the true direction turns), and the hand turns little. A pinch is closing from the
+    last wide frame before its tips come closer than ``min_gap_m``: the closing's *onset*
+    (:func:`closing_onset`, within ``onset_window_s`` before that). From the onset until the pinch is
+    let go, every frame keeps the onset's wrist pose and its grasp point and axis direction as the
+    frames up to the onset give them (:func:`settled_grasp`, over ``average_s``), with its own gap
+    length: the gripper closes where the pinch began to close, and no closing frame enters the grasp
+    it closes on (the desired trajectory's smoothing, applied after the hold, would otherwise carry
+    the closing's swing back to the onset: trial 29 judged 22.9 deg off where the onset's axis was
+    2.2 deg off). Before the first wide frame the
+    next one is held. Once held, the pinch is let go only when the tips have stayed ``min_gap_m``
+    apart for ``release_s`` (frame times ``times_s``; 30 fps without them): the frames before that are
+    held too (:class:`PinchHold`).
     """
     out = list(grasps)
     wide = [i for i, g in enumerate(grasps) if g is not None and np.linalg.norm(g.gap_hand_m) >= min_gap_m]
@@ -217,18 +231,66 @@ def hold_closing_axis(grasps: Sequence[HandGrasp | None], min_gap_m: float,
         return out
     t = np.arange(len(grasps)) / 30.0 if times_s is None else np.asarray(times_s, dtype=float)
     hold = PinchHold(min_gap_m, release_s)
-    last_wide = wide[0]  # before the first wide frame: the next one
+    last_wide, ref, holding = wide[0], wide[0], False  # before the first wide frame: the next one
     for i, g in enumerate(grasps):
         if g is None:
             continue
         if hold.apart(float(np.linalg.norm(g.gap_hand_m)), float(t[i])):
-            last_wide = i
+            last_wide, holding = i, False
             continue
-        ref = grasps[last_wide]
-        direction = ref.gap_hand_m / np.linalg.norm(ref.gap_hand_m)
-        out[i] = HandGrasp(ref.rotation, ref.translation_m, ref.point_hand_m,
-                           direction * np.linalg.norm(g.gap_hand_m), g.weight)
+        if not holding and i > last_wide:  # a pinch closes: held from its onset on
+            onset = closing_onset(grasps, t, last_wide, onset_window_s)
+            ref = settled_grasp(grasps, t, onset, average_s)
+            for j in range(onset + 1, i):
+                out[j] = _held(ref, grasps[j])
+        elif not holding:
+            ref = grasps[last_wide]
+        holding = True
+        out[i] = _held(ref, g)
     return out
+
+
+def settled_grasp(grasps: Sequence[HandGrasp | None], times_s: np.ndarray, onset: int,
+             average_s: float) -> HandGrasp:
+    """The grasp of frame ``onset`` with its grasp point and axis direction averaged over the usable
+    frames before it (Gaussian weights of standard deviation ``average_s`` on the time before the
+    onset, cut at 4 sigma, times each frame's weight): the pinch held still before it closed, and
+    none of the closing frames after it enter."""
+    g0 = grasps[onset]
+    if average_s <= 0:
+        return g0
+    idx = [j for j in range(onset + 1) if grasps[j] is not None
+           and times_s[j] >= times_s[onset] - 4 * average_s]
+    w = np.array([grasps[j].weight for j in idx]) * np.exp(
+        -0.5 * ((times_s[idx] - times_s[onset]) / average_s) ** 2)
+    point = w @ np.array([grasps[j].point_hand_m for j in idx]) / w.sum()
+    dirs = np.array([grasps[j].gap_hand_m / np.linalg.norm(grasps[j].gap_hand_m) for j in idx])
+    axis = w @ dirs
+    axis = axis / np.linalg.norm(axis) * np.linalg.norm(g0.gap_hand_m)
+    return HandGrasp(g0.rotation, g0.translation_m, point, axis, g0.weight)
+
+
+def _held(ref: HandGrasp, g: HandGrasp | None) -> HandGrasp | None:
+    """``g`` with the wrist pose, grasp point and axis direction of ``ref`` (its own gap length)."""
+    if g is None:
+        return None
+    direction = ref.gap_hand_m / np.linalg.norm(ref.gap_hand_m)
+    return HandGrasp(ref.rotation, ref.translation_m, ref.point_hand_m,
+                     direction * np.linalg.norm(g.gap_hand_m), g.weight)
+
+
+def closing_onset(grasps: Sequence[HandGrasp | None], times_s: np.ndarray, last_wide: int,
+                  window_s: float) -> int:
+    """The frame where a pinch began to close: of the usable frames from ``window_s`` before frame
+    ``last_wide`` (the last wide one) up to it, the latest whose gap length, as the median of it and
+    its usable neighbours (a tip misplaced in one frame is no closing), is the widest."""
+    idx = [j for j in range(last_wide + 1) if grasps[j] is not None
+           and times_s[j] >= times_s[last_wide] - window_s]
+    lengths = np.array([float(np.linalg.norm(grasps[j].gap_hand_m)) for j in idx])
+    padded = np.concatenate([lengths[:1], lengths, lengths[-1:]])
+    median3 = np.median(np.stack([padded[:-2], padded[1:-1], padded[2:]]), axis=0)
+    best = len(idx) - 1 - int(np.argmax(median3[::-1]))
+    return idx[best]
 
 
 def grasp_sample_from_hand(grasp: HandGrasp, model: HandModel, setup: ServoSetup,
