@@ -16,11 +16,16 @@ tip ``M`` to the projected distal joint ``J2``; candidates are weighed by
 
 .. math::
 
-    \\log L(q_0) = -\\tfrac12 \\big(d_\\theta(\\theta(q_0), \\theta_{obs}) / \\sigma_\\theta\\big)^2,
+    \\log L(q_0) = -\\frac{\\nu + 1}{2} \\log\\Big(1 + \\frac{d_\\theta(\\theta(q_0), \\theta_{obs})^2}
+        {\\nu \\sigma_\\theta^2}\\Big),
 
-``d_theta`` the circular difference. A ring that is dark almost all round (the finger seen against
-the palm or another finger), or whose dark part is not one arc of a phalanx's width, gives no
-direction: the family is left to the other terms.
+``d_theta`` the circular difference: a Student-t of ``nu`` (:data:`NU`) degrees of freedom, since a
+direction measured on another finger's edge, or on a tip half hidden behind one, says little of this
+finger, and a Gaussian let one such measurement outweigh every other term of the family by up to 30
+nats; its log grows only logarithmically in the difference, yet still prefers the nearer candidate
+when every one is far (a measurement biased for all of them). A ring that is dark almost all round
+(the finger seen against the palm or another finger), or whose dark part is not one arc of a
+phalanx's width, gives no direction: the family is left to the other terms.
 """
 
 from __future__ import annotations
@@ -41,6 +46,14 @@ MAX_DARK_FRACTION = 0.5
 
 #: Standard deviation of the observed direction, radians.
 SIGMA_RAD = 0.12
+
+#: Degrees of freedom of the direction's Student-t likelihood. Measured on the first 40 grasp
+#: demonstrations (9183 directions of tips at least half visible, against the true tip-to-J2 image
+#: direction): the core is narrow (median error 0.015 rad) but 11.9 % lie beyond 3 sigma (0.36 rad),
+#: 26 % of the partly hidden tips' and 35 % of the little finger's. A mixture with a uniform outlier
+#: share of 12 % (flat beyond 0.4 rad) lost the candidates' order where a measurement was biased for
+#: all of them (sample_wave's ring and little: 3 -> 10 mm); the t's tails keep it.
+NU = 3.0
 
 
 #: The ring's unit offsets (RING_SAMPLES,), computed once; their extremes (exactly +-1, at 0, pi/2,
@@ -112,9 +125,10 @@ def attachment_direction(value: np.ndarray, centre_uv: np.ndarray, tip_radius_px
 
 
 def direction_log_likelihood(predicted_rad: np.ndarray, observed_rad: float) -> np.ndarray:
-    """``log L`` of candidates whose predicted directions are ``predicted_rad`` (any shape)."""
+    """``log L`` of candidates whose predicted directions are ``predicted_rad`` (any shape): the
+    Student-t of the module docstring, 0 at the observed direction."""
     d = (np.asarray(predicted_rad, float) - observed_rad + math.pi) % (2 * math.pi) - math.pi
-    return -0.5 * (d / SIGMA_RAD) ** 2
+    return -0.5 * (NU + 1.0) * np.log1p((d / SIGMA_RAD) ** 2 / NU)
 
 
 def observed_directions(image_bgr: np.ndarray, cues_uv_px: np.ndarray, cues_radius_px: np.ndarray,

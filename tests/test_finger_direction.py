@@ -39,3 +39,20 @@ def test_no_direction_against_the_dark_hand_or_without_a_finger():
 def test_log_likelihood_wraps_around():
     assert direction_log_likelihood(np.array([math.pi - 0.01]), -math.pi + 0.01)[0] == pytest.approx(
         direction_log_likelihood(np.array([0.02]), 0.0)[0])
+
+
+def test_log_likelihood_is_the_student_t_heavy_tailed_and_ordered():
+    """The Student-t density of NU degrees of freedom and scale SIGMA_RAD (scipy's, less its peak):
+    a far candidate costs a few nats, not the Gaussian's tens, and the nearer of two far candidates
+    still scores higher."""
+    from scipy.stats import t as student_t
+
+    from handposture.finger_direction import NU, SIGMA_RAD
+
+    d = np.array([0.0, 0.05, 0.12, 0.36, 0.5, 1.0, 2.5])
+    expected = student_t.logpdf(d, NU, scale=SIGMA_RAD) - student_t.logpdf(0.0, NU, scale=SIGMA_RAD)
+    got = direction_log_likelihood(d + 0.3, 0.3)
+    np.testing.assert_allclose(got, expected, rtol=1e-12, atol=1e-12)
+    assert np.all(np.diff(got) < 0)
+    assert got[4] > -4.0 and -0.5 * (0.5 / SIGMA_RAD) ** 2 < -8.0  # 0.5 rad off: -3.8 nats, not -8.7
+    assert got[5] > -7.0 and -0.5 * (1.0 / SIGMA_RAD) ** 2 < -30.0  # 1 rad off: -6.4 nats, not -34.7
