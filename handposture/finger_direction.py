@@ -44,7 +44,8 @@ RING_RADII = (1.45, 1.9)
 #: A ring whose dark part covers more than this fraction gives no direction (seen against the hand).
 MAX_DARK_FRACTION = 0.5
 
-#: Standard deviation of the observed direction, radians.
+#: Scale of the observed direction's error, radians: the Student-t's (its standard deviation is
+#: sqrt(NU / (NU - 2)) = 1.7 times this), and three of it the most the two rings' arcs may differ.
 SIGMA_RAD = 0.12
 
 #: Degrees of freedom of the direction's Student-t likelihood. Measured on the first 40 grasp

@@ -35,6 +35,7 @@ from .posture import HandPosture, WristPose, rotation_angle_deg
 from .smoothing import PostureSmoother
 from .thumb import ThumbSolver, weighted_moments
 from .tip_size import TipSizeTerm
+from .tip_uncertainty import cue_misses, tip_sigmas
 from .track import TrackFrame
 
 #: Frames without the palm after which the history is dropped.
@@ -57,11 +58,6 @@ REACQUIRE_FRAMES = 3
 #: it keeps the history (a reset there let a fast-turning face-on palm slide onto its mirror pose:
 #: `sample_dim_wave`, 65 degrees off within 9 frames).
 SAME_POSE_DEG = 5.0
-
-#: Standard deviation of a tip cue's centre (pixels), and of a tip that was not seen (m), for the
-#: uncertainty each tracked tip carries (TrackFrame.tip_sigma_m).
-CUE_SIGMA_PX = 0.5
-UNSEEN_SIGMA_M = 0.03
 
 
 class HandTracker:
@@ -369,8 +365,9 @@ class HandTracker:
         return TrackFrame(frame=frame, time_s=time_s, ok=True, posture=out, points_camera_m=fingers_cam,
                           markers_camera_m=markers_cam, palm_cues_px=cues.palm_uv_px,
                           tip_cues_px=cues.tip_uv_px, occluded=tuple(occluded), warnings=tuple(warnings),
-                          tip_sigma_m=self._tip_sigmas(fingers_cam[:, 3], along, seen,
-                                                       self._cue_misses(fitted_tips, cues)),
+                          tip_sigma_m=tip_sigmas(fingers_cam[:, 3], along, seen,
+                                                 cue_misses(fitted_tips, self.search.tip_rays(cues)),
+                                                 self.camera.fx),
                           tip_mean_camera_m=(mean_m - t) @ R @ out.wrist.rotation.T + out.wrist.translation_m)
 
     def _fit_seen_tips(self, image_bgr, cues: CueSet, cue_pred, R, t, q_pred, warnings: list[str]):
@@ -416,26 +413,3 @@ class HandTracker:
             if not res.hidden:
                 warnings.append(f"{FINGER_NAMES[k]} tip not seen but not hidden by the hand model")
         return occluded
-
-    def _cue_misses(self, tips_camera_m: np.ndarray, cues: CueSet) -> np.ndarray:
-        """(5,): the distance of each fitted tip from its cue's line of sight ``d``,
-        ``e = |p - (p.d) d|`` (m): zero for a tip placed on it, the miss of a cue out of the hand's
-        reach, whose "nearest posture" is no measurement of the tip."""
-        p = np.asarray(tips_camera_m, float)
-        d = self.search.tip_rays(cues)
-        return np.linalg.norm(p - np.sum(p * d, axis=1, keepdims=True) * d, axis=1)
-
-    def _tip_sigmas(self, tips_camera_m: np.ndarray, along_m: np.ndarray, seen: np.ndarray,
-                    miss_m: np.ndarray) -> np.ndarray:
-        """(5, 2): each tip's standard deviation along its line of sight and across it (m).
-
-        Across: the cue's centre error, :data:`CUE_SIGMA_PX` at the tip's distance, combined with the
-        fitted tip's miss of its cue's line of sight ``e`` (:meth:`_cue_misses`),
-        ``sqrt(s_c^2 + e^2)``. Along: the spread of the single cue's family, at least the across
-        value; a tip not seen, or whose family reaches nothing, :data:`UNSEEN_SIGMA_M` both ways."""
-        dist = np.linalg.norm(tips_camera_m, axis=1)
-        across = np.hypot(dist * CUE_SIGMA_PX / self.camera.fx, np.nan_to_num(miss_m, nan=UNSEEN_SIGMA_M))
-        along = np.where(np.isfinite(along_m), np.maximum(along_m, across), UNSEEN_SIGMA_M)
-        out = np.column_stack([along, across])
-        out[~np.asarray(seen, bool)] = UNSEEN_SIGMA_M
-        return out

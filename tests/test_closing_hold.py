@@ -96,7 +96,7 @@ def test_the_grasp_is_held_from_the_closing_onset_not_the_last_wide_frame():
     gaps = _swinging_closing()
     times = np.arange(len(gaps)) / 30.0
     grasps = [_grasp(g, k) for k, g in enumerate(gaps)]
-    onset = closing_onset(grasps, times, 19, 0.4)
+    onset = closing_onset(grasps[:20], times[:20], 0.4)  # frames 0-19 counted as apart
     assert 7 <= onset <= 11  # a still pinch's frame in the 0.4 s window, not 19 (the last wide one)
     out = hold_closing_axis(grasps, MIN_GAP, times)
     for k in range(onset, len(gaps)):
@@ -138,3 +138,39 @@ def test_the_settled_grasp_averages_only_the_frames_up_to_the_onset():
     changed[onset + 1:] = [HandGrasp(np.eye(3), np.zeros(3), np.ones(3), B, 1.0)] * (19 - onset)
     np.testing.assert_allclose(settled_grasp(changed, times, onset, sigma).point_hand_m, ref.point_hand_m)
     assert settled_grasp(grasps, times, onset, 0.0) is grasps[onset]
+    # A frame without a gap direction is left out (not a NaN axis); nothing left: the onset itself.
+    empty = list(grasps)
+    empty[onset - 1] = HandGrasp(np.eye(3), np.zeros(3), np.zeros(3), np.zeros(3), 1.0)
+    assert np.all(np.isfinite(settled_grasp(empty, times, onset, sigma).gap_hand_m))
+    weightless = [HandGrasp(g.rotation, g.translation_m, g.point_hand_m, g.gap_hand_m, 0.0) for g in grasps]
+    assert settled_grasp(weightless, times, onset, sigma) is weightless[onset]
+
+
+def test_the_onset_passes_over_a_dip_and_a_spike_at_the_window_end():
+    """A frame whose tip was misplaced (its gap 30 mm short, along another direction) is neither the
+    onset nor, at the window's start, a widening the median keeps (the window is mirrored at its
+    ends, not padded with the end frame itself)."""
+    times = np.arange(5) / 30.0
+    dip = [_grasp(g, k) for k, g in enumerate([0.08 * A, 0.05 * B, 0.08 * A, 0.06 * A, 0.045 * A])]
+    onset = closing_onset(dip, times, 0.4)
+    assert onset in (0, 2) and np.allclose(dip[onset].gap_hand_m, 0.08 * A)
+    spike = [_grasp(g, k) for k, g in enumerate([0.12 * B, 0.08 * A, 0.08 * A, 0.06 * A, 0.045 * A])]
+    assert closing_onset(spike, times, 0.4) == 2
+
+
+def test_offline_and_live_hold_average_only_the_frames_that_counted_as_apart():
+    """Wide along A, a short pinch whose narrow gaps point along B, a reopening past the release
+    time (and one empty frame, a closed pinch for a frame), then a closing: the last hold averages the
+    apart frames only (as live does), so it is A exactly, offline and live."""
+    setup = load_setup(None)
+    scale = setup.axis_min_gap_m / MIN_GAP
+    gaps = [0.08 * A] * 10 + [0.02 * B] * 6 + [0.08 * A] * 12 + [0.0 * A] + [0.08 * A] * 3 + [0.02 * B] * 5
+    times = np.arange(len(gaps)) / 30.0
+    grasps = [_grasp(g * scale, k) for k, g in enumerate(gaps)]
+    out = hold_closing_axis(grasps, setup.axis_min_gap_m, times, average_s=setup.hand_smoothing_s)
+    est = CausalDesiredGrasp(load_hand_model(), setup, (0.0, 0.08))
+    live = [est._hold_axis(g, t) for g, t in zip(grasps, times, strict=True)]
+    for k in range(len(gaps) - 5, len(gaps)):
+        d = out[k].gap_hand_m / np.linalg.norm(out[k].gap_hand_m)
+        np.testing.assert_allclose(d, A, atol=1e-12)
+        np.testing.assert_allclose(live[k] / np.linalg.norm(live[k]), A, atol=1e-12)

@@ -132,10 +132,9 @@ def test_tip_sigma_across_counts_the_fitted_tip_miss_of_its_line_of_sight():
     stated across deviation is at least that miss (|p x d| for the unit line of sight d), so the
     grasp's fusion does not take it for a measurement; a tip on its line keeps the cue's error."""
     from handposture.render import default_camera
+    from handposture.tip_uncertainty import cue_misses, tip_sigmas
 
-    model = load_hand_model()
     camera = default_camera()
-    tracker = HandTracker(model, camera)
     rng = np.random.default_rng(3)
     tips = rng.normal([0.0, 0.0, 0.7], 0.05, (5, 3))
     rays = tips / np.linalg.norm(tips, axis=1, keepdims=True)
@@ -143,13 +142,14 @@ def test_tip_sigma_across_counts_the_fitted_tip_miss_of_its_line_of_sight():
     side = np.cross(rays, [0.0, 1.0, 0.0])
     side /= np.linalg.norm(side, axis=1, keepdims=True)
     fitted = tips + offset[:, None] * side
-    miss = np.linalg.norm(np.cross(fitted, rays), axis=1)
-    assert np.allclose(miss, offset, atol=1e-12)
+    miss = cue_misses(fitted, rays)
+    np.testing.assert_allclose(miss, np.linalg.norm(np.cross(fitted, rays), axis=1), atol=1e-12)
+    np.testing.assert_allclose(miss, offset, atol=1e-12)
     seen = np.array([True, True, True, True, True])
-    sigma = tracker._tip_sigmas(fitted, np.full(5, 0.01), seen, miss)
+    sigma = tip_sigmas(fitted, np.full(5, 0.01), seen, miss, camera.fx)
     cue = np.linalg.norm(fitted, axis=1) * 0.5 / camera.fx
     assert np.allclose(sigma[:, 1], np.hypot(cue, offset))
     assert sigma[3, 1] >= 0.025 and sigma[3, 0] >= sigma[3, 1]
     assert np.allclose(sigma[:3, 1], cue[:3])
     seen[4] = False
-    assert np.all(tracker._tip_sigmas(fitted, np.full(5, 0.01), seen, miss)[4] == 0.03)
+    assert np.all(tip_sigmas(fitted, np.full(5, 0.01), seen, miss, camera.fx)[4] == 0.03)

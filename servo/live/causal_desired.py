@@ -14,8 +14,9 @@ at time ``t_k``:
    frame already weighs as much as the first (a filter started on its first sample kept a wrong
    first closing axis for seconds).
    Before smoothing, the **closing axis is held** while the tips are closer than ``axis_min_gap_m``
-   (the direction of the last wider frame, with the frame's own gap length); offline,
-   :func:`servo.teleop.grasp.hold_closing_axis` holds that frame's grasp point and wrist pose too.
+   (the direction the pinch had where it began to close, averaged over the frames before that, with
+   the frame's own gap length); offline, :func:`servo.teleop.grasp.hold_closing_axis` holds that
+   grasp point and wrist pose too.
 2. **Grasp point and closing axis from the fused tips**: as offline
    (:func:`servo.teleop.tip_fusion.fused_grasp`), the grasp point is the midpoint and the gap's
    direction that of the thumb and index tips fused in the hand frame over the frames seen so far,
@@ -190,6 +191,8 @@ class CausalDesiredGrasp:
         was_held = self._hold.held
         if self._hold.apart(length, t_s, can_hold=bool(self._recent)):
             self._wide_direction = gap / max(length, 1e-12)
+            if self._recent and t_s < self._recent[-1][0]:
+                self._recent.clear()  # a clock that went back: a new session
             self._recent.append((t_s, g))
             keep = ONSET_WINDOW_S + 4 * self.setup.hand_smoothing_s
             while self._recent and self._recent[0][0] < t_s - keep:
@@ -198,7 +201,7 @@ class CausalDesiredGrasp:
         if self._hold.held and not was_held and self._recent:
             times = np.array([t for t, _ in self._recent])
             grasps = [r for _, r in self._recent]
-            onset = closing_onset(grasps, times, len(grasps) - 1, ONSET_WINDOW_S)
+            onset = closing_onset(grasps, times, ONSET_WINDOW_S)
             ref = settled_grasp(grasps, times, onset, self.setup.hand_smoothing_s)
             self._wide_direction = ref.gap_hand_m / np.linalg.norm(ref.gap_hand_m)
         return gap if self._wide_direction is None else self._wide_direction * length

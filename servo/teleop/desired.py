@@ -7,8 +7,8 @@ camera frame, with thumb tip ``m_T`` and index tip ``m_I``:
 * closing axis (TCP y, the direction the fingers move along): ``y = (m_I - m_T) / |m_I - m_T|``,
   with the direction of the tips fused over the past frames in the hand frame by their uncertainty
   (:mod:`servo.teleop.tip_fusion`, time constant ``axis_smoothing_s``) rather than each frame's own;
-  while the tips are closer than the setup's ``axis_min_gap_m`` the whole grasp pose is held at its
-  last value and only the aperture follows (a closing pinch has no axis);
+  once the tips come closer than the setup's ``axis_min_gap_m`` the whole grasp pose is held as it
+  was when the pinch began to close, and only the aperture follows (a closing pinch has no axis);
 * approach axis (TCP z): the palm normal ``Y_hand`` (the wrist rotation's second column, pointing out
   of the palm) made orthogonal to ``y``; ``x = y × z``;
 * aperture: the gap between the two tip spheres, ``|m_I - m_T| - 2 r_tip`` plus a margin, scaled by

@@ -4,8 +4,9 @@ For each tracked frame, in the glove camera frame, with thumb tip ``m_T`` and in
 
 * grasp point (the TCP origin): ``p = (m_T + m_I) / 2``;
 * closing axis (TCP y, the direction the fingers move along): ``y = (m_I - m_T) / |m_I - m_T|``;
-  while the tips are closer than the setup's ``axis_min_gap_m`` the whole grasp pose is held at its
-  last value and only the aperture follows (a closing pinch has no axis, :func:`hold_closing_axis`);
+  once the tips come closer than the setup's ``axis_min_gap_m`` the whole grasp pose is held as it
+  was when the pinch began to close, and only the aperture follows (a closing pinch has no axis,
+  :func:`hold_closing_axis`);
 * approach axis (TCP z): the palm normal ``Y_hand`` (the wrist rotation's second column, pointing out
   of the palm) made orthogonal to ``y``; ``x = y × z``;
 * aperture: the gap between the two tip spheres, ``|m_I - m_T| - 2 r_tip`` plus a margin, scaled by
@@ -212,18 +213,18 @@ def hold_closing_axis(grasps: Sequence[HandGrasp | None], min_gap_m: float,
 
     As a pinch closes, the thumb and index tips meet and the direction between them stops being a
     grasp axis (with a tracker's centimetre of depth error it can swing by any angle; the fingers
-    curl, so even the true direction turns), and the hand turns little. A pinch is closing from the
-    last wide frame before its tips come closer than ``min_gap_m``: the closing's *onset*
-    (:func:`closing_onset`, within ``onset_window_s`` before that). From the onset until the pinch is
-    let go, every frame keeps the onset's wrist pose and its grasp point and axis direction as the
-    frames up to the onset give them (:func:`settled_grasp`, over ``average_s``), with its own gap
-    length: the gripper closes where the pinch began to close, and no closing frame enters the grasp
-    it closes on (the desired trajectory's smoothing, applied after the hold, would otherwise carry
-    the closing's swing back to the onset: trial 29 judged 22.9 deg off where the onset's axis was
-    2.2 deg off). Before the first wide frame the
-    next one is held. Once held, the pinch is let go only when the tips have stayed ``min_gap_m``
-    apart for ``release_s`` (frame times ``times_s``; 30 fps without them): the frames before that are
-    held too (:class:`PinchHold`).
+    curl, so even the true direction turns), and the hand turns little. When a frame's tips come
+    closer than ``min_gap_m``, the closing began at its *onset*: the frame where the pinch was widest
+    in the ``onset_window_s`` before the last frame that counted as apart (:func:`closing_onset`).
+    From the onset until the pinch is let go, every frame keeps the onset's wrist pose and its grasp
+    point and axis direction as the apart frames up to the onset give them (:func:`settled_grasp`,
+    over ``average_s``), with its own gap length: the gripper closes where the pinch began to close,
+    and no closing frame enters the grasp it closes on (the desired trajectory's smoothing, applied
+    after the hold, would otherwise carry the closing's swing back to the onset: trial 29 was judged
+    22.9 deg off where the onset's axis was 2.2 deg off). Narrow frames before the first wide one
+    hold that wide one. Once held, the pinch is let go only when the tips have stayed ``min_gap_m``
+    apart for ``release_s`` (frame times ``times_s``; 30 fps without them): the frames before that
+    are held too (:class:`PinchHold`).
     """
     out = list(grasps)
     wide = [i for i, g in enumerate(grasps) if g is not None and np.linalg.norm(g.gap_hand_m) >= min_gap_m]
@@ -231,43 +232,50 @@ def hold_closing_axis(grasps: Sequence[HandGrasp | None], min_gap_m: float,
         return out
     t = np.arange(len(grasps)) / 30.0 if times_s is None else np.asarray(times_s, dtype=float)
     hold = PinchHold(min_gap_m, release_s)
-    last_wide, ref, holding = wide[0], wide[0], False  # before the first wide frame: the next one
+    ref, holding = grasps[wide[0]], False  # before the first wide frame: the next one
+    apart: list[int] = []  # the frames that counted as apart, in order
     for i, g in enumerate(grasps):
         if g is None:
             continue
         if hold.apart(float(np.linalg.norm(g.gap_hand_m)), float(t[i])):
-            last_wide, holding = i, False
+            apart.append(i)
+            holding = False
             continue
-        if not holding and i > last_wide:  # a pinch closes: held from its onset on
-            onset = closing_onset(grasps, t, last_wide, onset_window_s)
-            ref = settled_grasp(grasps, t, onset, average_s)
-            for j in range(onset + 1, i):
+        if not holding and apart and apart[-1] < i:  # a pinch closes: held from its onset on
+            recent = [j for j in apart if t[j] >= t[apart[-1]] - onset_window_s - 4 * average_s]
+            onset = closing_onset([grasps[j] for j in recent], t[recent], onset_window_s)
+            ref = settled_grasp([grasps[j] for j in recent], t[recent], onset, average_s)
+            for j in range(recent[onset] + 1, i):
                 out[j] = _held(ref, grasps[j])
-        elif not holding:
-            ref = grasps[last_wide]
         holding = True
         out[i] = _held(ref, g)
     return out
 
 
-def settled_grasp(grasps: Sequence[HandGrasp | None], times_s: np.ndarray, onset: int,
-             average_s: float) -> HandGrasp:
-    """The grasp of frame ``onset`` with its grasp point and axis direction averaged over the usable
-    frames before it (Gaussian weights of standard deviation ``average_s`` on the time before the
-    onset, cut at 4 sigma, times each frame's weight): the pinch held still before it closed, and
-    none of the closing frames after it enter."""
+def settled_grasp(grasps: Sequence[HandGrasp], times_s: np.ndarray, onset: int,
+                  average_s: float) -> HandGrasp:
+    """The grasp of ``grasps[onset]`` (the frames a pinch counted as apart, in order, at
+    ``times_s``) with its grasp point and axis direction averaged over the frames up to it: Gaussian
+    weights of standard deviation ``average_s`` on the time before the onset, cut at 4 sigma, times
+    each frame's weight; the pinch held still before it closed, and none of the frames after the
+    onset enter. Frames without a gap direction are left out; the onset's own grasp when nothing
+    is left (or ``average_s <= 0``)."""
     g0 = grasps[onset]
     if average_s <= 0:
         return g0
-    idx = [j for j in range(onset + 1) if grasps[j] is not None
-           and times_s[j] >= times_s[onset] - 4 * average_s]
+    idx = [j for j in range(onset + 1) if times_s[j] >= times_s[onset] - 4 * average_s
+           and float(np.linalg.norm(grasps[j].gap_hand_m)) > 1e-9]
     w = np.array([grasps[j].weight for j in idx]) * np.exp(
-        -0.5 * ((times_s[idx] - times_s[onset]) / average_s) ** 2)
+        -0.5 * ((np.asarray(times_s)[idx] - times_s[onset]) / average_s) ** 2)
+    if not idx or not w.sum() > 0:
+        return g0
     point = w @ np.array([grasps[j].point_hand_m for j in idx]) / w.sum()
-    dirs = np.array([grasps[j].gap_hand_m / np.linalg.norm(grasps[j].gap_hand_m) for j in idx])
-    axis = w @ dirs
-    axis = axis / np.linalg.norm(axis) * np.linalg.norm(g0.gap_hand_m)
-    return HandGrasp(g0.rotation, g0.translation_m, point, axis, g0.weight)
+    axis = w @ np.array([grasps[j].gap_hand_m / np.linalg.norm(grasps[j].gap_hand_m) for j in idx])
+    norm = float(np.linalg.norm(axis))
+    if not norm > 1e-9:
+        return g0
+    return HandGrasp(g0.rotation, g0.translation_m, point, axis / norm * np.linalg.norm(g0.gap_hand_m),
+                     g0.weight)
 
 
 def _held(ref: HandGrasp, g: HandGrasp | None) -> HandGrasp | None:
@@ -279,18 +287,26 @@ def _held(ref: HandGrasp, g: HandGrasp | None) -> HandGrasp | None:
                      direction * np.linalg.norm(g.gap_hand_m), g.weight)
 
 
-def closing_onset(grasps: Sequence[HandGrasp | None], times_s: np.ndarray, last_wide: int,
-                  window_s: float) -> int:
-    """The frame where a pinch began to close: of the usable frames from ``window_s`` before frame
-    ``last_wide`` (the last wide one) up to it, the latest whose gap length, as the median of it and
-    its usable neighbours (a tip misplaced in one frame is no closing), is the widest."""
-    idx = [j for j in range(last_wide + 1) if grasps[j] is not None
-           and times_s[j] >= times_s[last_wide] - window_s]
-    lengths = np.array([float(np.linalg.norm(grasps[j].gap_hand_m)) for j in idx])
-    padded = np.concatenate([lengths[:1], lengths, lengths[-1:]])
+def closing_onset(grasps: Sequence[HandGrasp], times_s: np.ndarray, window_s: float) -> int:
+    """Where a pinch began to close, an index into ``grasps`` (the frames it counted as apart, in
+    order, at ``times_s``; the last one the last apart frame): of those within ``window_s`` of the
+    last, the latest at the widest gap. Widest by the median of each frame's gap length and its two
+    neighbours' (mirrored at the window's ends), so that a tip misplaced in one frame is no
+    widening; of the frames at that widest median and their neighbours, the latest whose own length
+    reaches it (not a dip the median passed over)."""
+    n = len(grasps)
+    first = next(j for j in range(n) if times_s[j] >= times_s[n - 1] - window_s)
+    lengths = np.array([float(np.linalg.norm(g.gap_hand_m)) for g in grasps[first:]])
+    if len(lengths) < 3:
+        return first + int(len(lengths) - 1 - np.argmax(lengths[::-1]))
+    padded = np.concatenate([lengths[1:2], lengths, lengths[-2:-1]])
     median3 = np.median(np.stack([padded[:-2], padded[1:-1], padded[2:]]), axis=0)
-    best = len(idx) - 1 - int(np.argmax(median3[::-1]))
-    return idx[best]
+    widest = float(median3.max())
+    best = len(lengths) - 1 - int(np.argmax(median3[::-1]))
+    for j in (best + 1, best, best - 1):
+        if 0 <= j < len(lengths) and lengths[j] >= widest:
+            return first + j
+    return first + best
 
 
 def grasp_sample_from_hand(grasp: HandGrasp, model: HandModel, setup: ServoSetup,

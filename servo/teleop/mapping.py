@@ -68,7 +68,9 @@ class ServoSetup:
         Added to the gap between the thumb and index tip surfaces to get the gripper aperture.
     hand_smoothing_s:
         Standard deviation (seconds) of the smoothing of the thumb-index grasp geometry in the hand
-        frame (:func:`servo.teleop.desired.smooth_hand_grasps`); 0 for none.
+        frame (:func:`servo.teleop.desired.smooth_hand_grasps`), and of the average over the frames
+        before a closing's onset that the closing hold keeps (:func:`servo.teleop.grasp.settled_grasp`);
+        0 for none.
     axis_min_gap_m:
         Below this distance between the thumb and index tip centres the closing axis is held
         (:func:`servo.teleop.desired.hold_closing_axis`); 0 for never.
