@@ -39,3 +39,17 @@ def test_json_a_folder(argv, tmp_path, capsys):
 
 def test_trials_results_a_folder(tmp_path, capsys):
     _refused_at_once(capsys, ["trials", "--n", "50", "--results", str(tmp_path)], "--results", tmp_path)
+
+
+def test_bench_plots_checked_before_the_work_and_made_when_missing(tmp_path, capsys):
+    """``--plots`` in a folder that does not exist is refused at once (it used to fail after the whole
+    bench had run); a missing plots folder whose parent exists is made."""
+    start = time.monotonic()
+    missing = tmp_path / "no" / "plots"
+    assert main(["bench", "--quick", "--plots", str(missing)]) == 2
+    assert time.monotonic() - start < 5
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "--plots" in err[0] and "does not exist" in err[0], err
+    plots = tmp_path / "plots"
+    assert main(["bench", "--only", "servo", "--quick", "--plots", str(plots)]) == 0
+    assert plots.is_dir()

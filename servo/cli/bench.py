@@ -6,7 +6,7 @@ import sys
 from pathlib import Path
 
 from ..bench import runner as bench
-from ..outputs import check_output_file
+from ..outputs import check_output_file, check_output_folder
 
 
 def register(sub) -> None:
@@ -16,7 +16,7 @@ def register(sub) -> None:
                         + ", ".join(bench.SECTIONS) if bench.SECTIONS else "comma-separated sections")
     p.add_argument("--json", default=None, metavar="FILE", help="also write the results as JSON")
     p.add_argument("--plots", default=None, metavar="DIR",
-                   help="folder for the sections' plots (default: beside --json, else none)")
+                   help="folder for the sections' plots, made if missing (default: beside --json, else none)")
     p.add_argument("--quick", action="store_true", help="fewer repetitions (smoke run)")
     p.set_defaults(func=run)
 
@@ -24,6 +24,8 @@ def register(sub) -> None:
 def run(args) -> int:
     if args.json:
         check_output_file(args.json, "--json")
+    if args.plots:  # refused before the work, not after it (its parent must exist; it is made)
+        check_output_folder(args.plots, "--plots")
     only = [s.strip() for s in args.only.split(",") if s.strip()] if args.only else None
     results = bench.run_bench(only=only, quick=args.quick,
                               progress=lambda msg: print(msg, file=sys.stderr, flush=True))
@@ -33,6 +35,7 @@ def run(args) -> int:
         print(f"wrote {args.json}")
     plots = args.plots or (str(Path(args.json).resolve().parent) if args.json else None)
     if plots:
+        Path(plots).mkdir(exist_ok=True)
         for path in bench.write_plots(results, plots):
             print(f"wrote {path}")
     return 0
