@@ -188,3 +188,34 @@ def test_the_gap_length_is_the_fused_distance_plus_the_frames_change_from_its_sl
     g = HandGrasp(np.eye(3), np.zeros(3), np.zeros(3), np.array([0.07, 0.0, 0.0]), 1.0)
     out = fused_grasp(g, np.array([[0.0, 0.0, 0.0], [0.0, 0.08, 0.0]]), 0.07).gap_hand_m
     assert np.allclose(out, 0.08 * y)
+
+
+def test_a_wrist_that_turned_too_fast_is_not_fused_until_it_stays():
+    """Two frames on a wrist turned 60 deg (a wrong P3P branch: in the hand frame their tips are
+    40 mm off) are not fused and get no tips, the fusion of the others is unchanged; three frames in
+    a row there (``confirm``) start it again from them; with no speed limit every frame is fused."""
+    rng = np.random.default_rng(3)
+    tips = np.array([[0.02, -0.03, 0.09], [0.04, -0.01, 0.12]])
+    sigma = np.array([[0.01, 0.001], [0.01, 0.001]])
+    still = [_frame(k, so3.exp(rng.normal(0, 0.02, 3)), np.array([0.0, 0.0, 0.6]), tips, sigma)
+             for k in range(12)]
+    turned = so3.exp(np.array([0.0, math.radians(60.0), 0.0]))
+    wrong = [_frame(k, turned, np.array([0.0, 0.0, 0.6]), tips + 0.04, sigma) for k in range(12, 14)]
+    limit = math.radians(240.0)
+    gated, plain, reference = TipFusion(1.0, limit), TipFusion(1.0), TipFusion(1.0, limit)
+    for f in still:
+        gated.update(f, f.time_s), plain.update(f, f.time_s), reference.update(f, f.time_s)
+    for f in wrong:
+        assert gated.update(f, f.time_s) is None
+        assert plain.update(f, f.time_s) is not None
+    after = replace(still[0], frame=14, time_s=14 / 30)
+    reference.update(replace(still[0], frame=12, time_s=12 / 30, ok=False), 12 / 30)  # ages only
+    np.testing.assert_allclose(gated.update(after, after.time_s), reference.update(after, after.time_s),
+                               atol=1e-12)
+    assert np.linalg.norm(plain.estimate() - tips) > 0.004  # the plain fusion took the wrong frames
+    moved = [_frame(k, turned, np.array([0.0, 0.0, 0.6]), tips, sigma) for k in range(15, 18)]
+    assert gated.update(moved[0], moved[0].time_s) is None
+    assert gated.update(moved[1], moved[1].time_s) is None
+    fresh = TipFusion(1.0, limit)
+    last = moved[2]
+    np.testing.assert_allclose(gated.update(last, last.time_s), fresh.update(last, last.time_s), atol=1e-12)

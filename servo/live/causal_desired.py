@@ -165,7 +165,8 @@ class CausalDesiredGrasp:
         self._engaged: tuple[np.ndarray, np.ndarray] | None = None  # the clutch's (p_k, R_k)
         self.state: DesiredState | None = None
         self._short: tuple[np.ndarray, float] | None = None  # weighted sums of (point, gap), weights
-        self._fusion = TipFusion(setup.axis_smoothing_s) if setup.axis_smoothing_s > 0 else None
+        self._fusion = (TipFusion(setup.axis_smoothing_s, setup.max_angular_speed_rad_s)
+                        if setup.axis_smoothing_s > 0 else None)
         self._wide_direction: np.ndarray | None = None
         self._recent: deque[tuple[float, HandGrasp]] = deque()  # the wide frames of the onset window
         self._hold = PinchHold(setup.axis_min_gap_m)  # the closing-axis hold (see _hold_axis)

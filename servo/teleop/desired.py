@@ -240,7 +240,8 @@ def desired_from_track(frames: Sequence[TrackFrame], model: HandModel, setup: Se
     mapping = setup.transform_handcam_to_robot(hand_camera)
     grasps = [hand_grasp(f) for f in frames]
     if setup.axis_smoothing_s > 0:
-        grasps = with_fused_tips(grasps, *fused_tips_and_gaps(frames, times, setup.axis_smoothing_s))
+        grasps = with_fused_tips(grasps, *fused_tips_and_gaps(frames, times, setup.axis_smoothing_s,
+                                                              setup.max_angular_speed_rad_s))
     grasps = hold_closing_axis(grasps, setup.axis_min_gap_m, times, average_s=setup.hand_smoothing_s)
     grasps = smooth_hand_grasps(times, grasps, setup.hand_smoothing_s)
     samples = [None if g is None else grasp_sample_from_hand(g, model, setup, mapping, aperture_range_m)

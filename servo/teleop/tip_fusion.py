@@ -47,10 +47,15 @@ from __future__ import annotations
 import math
 
 import numpy as np
+import pinocchio as pin
 
 from handposture.track import TrackFrame
 
 from .grasp import OCCLUDED_WEIGHT, HandGrasp, hand_grasp
+
+#: Turn of the wrist beyond its speed limit's share of a frame interval that still counts as a
+#: motion, radians (10 deg: a tracked wrist's own error; wrong P3P branches lie 20-130 deg off).
+JUMP_MARGIN_RAD = math.radians(10.0)
 
 #: Least standard deviation across a line of sight in the hand frame: the wrist's rotation error
 #: (about half a degree) at the tips' 0.1 m from the wrist, metres.
@@ -118,16 +123,34 @@ def tip_information(frame: TrackFrame, finger: int) -> tuple[np.ndarray, np.ndar
 class TipFusion:
     """The causal fusion of the module docstring, for the thumb and the index tip.
 
+    A frame whose wrist turned from the last fused one faster than ``max_angular_speed_rad_s`` allows
+    (plus :data:`JUMP_MARGIN_RAD`) is not fused: a wrist pose on the wrong P3P branch for a few
+    frames puts both tips tens of millimetres off in the hand frame, with their across-sight
+    deviations of a millimetre, and its lines of sight stayed in the fusion for a second (trial 40: a
+    wrist 65 deg off for 13 frames of the reach, the closing axis 64 deg off at closing). When
+    ``confirm`` frames in a row have turned so, the wrist has moved on: the fusion starts again from
+    them.
+
     Parameters
     ----------
     tau_s:
         Time constant of the forgetting, seconds (> 0).
+    max_angular_speed_rad_s:
+        Fastest wrist turn taken as a motion (the setup's ``max_angular_speed_deg_s``); infinite:
+        every frame is fused.
+    confirm:
+        Frames in a row beyond it after which the fusion starts again.
     """
 
-    def __init__(self, tau_s: float):
+    def __init__(self, tau_s: float, max_angular_speed_rad_s: float = math.inf, confirm: int = 3):
         if not (math.isfinite(tau_s) and tau_s > 0):
             raise ValueError(f"tip fusion: tau_s must be positive, got {tau_s}")
+        if not max_angular_speed_rad_s > 0:
+            raise ValueError(f"tip fusion: max_angular_speed_rad_s must be positive, got "
+                             f"{max_angular_speed_rad_s}")
         self.tau_s = float(tau_s)
+        self.max_angular_speed_rad_s = float(max_angular_speed_rad_s)
+        self.confirm = max(int(confirm), 1)
         self.reset()
 
     def reset(self) -> None:
@@ -135,15 +158,39 @@ class TipFusion:
         self._b = np.zeros((2, 3))
         self._gap = np.zeros(2)  # decayed sums of the frames' own gap lengths and of their weights
         self._t: float | None = None
+        self._wrist: tuple[np.ndarray, float] | None = None  # the last fused frame's rotation, time
+        self._turned = 0  # frames in a row that turned too fast from it
+
+    def _too_fast(self, frame: TrackFrame, t_s: float) -> bool:
+        """Whether ``frame``'s wrist turned from the last fused one faster than the limit (the turn
+        ``|log(R_last^T R)|`` over ``max_angular_speed_rad_s dt + JUMP_MARGIN_RAD``); after
+        ``confirm`` such frames in a row the fusion starts again and the frame is taken."""
+        if not (frame.ok and frame.posture is not None) or not math.isfinite(self.max_angular_speed_rad_s):
+            return False
+        R = frame.posture.wrist.rotation
+        if self._wrist is not None:
+            R_last, t_last = self._wrist
+            turn = float(np.linalg.norm(pin.log3(R_last.T @ R)))
+            if turn > self.max_angular_speed_rad_s * max(t_s - t_last, 0.0) + JUMP_MARGIN_RAD:
+                self._turned += 1
+                if self._turned < self.confirm:
+                    return True
+                self._A[:], self._b[:], self._gap[:] = 0.0, 0.0, 0.0  # the wrist moved on
+        self._turned = 0
+        self._wrist = (R, float(t_s))
+        return False
 
     def update(self, frame: TrackFrame, t_s: float) -> np.ndarray | None:
         """Add one frame; returns the fused tips (2, 3) in the hand frame (thumb, index), or None
-        while a tip has no information yet. A frame without a usable posture only ages the past."""
+        while a tip has no information yet. A frame without a usable posture only ages the past; a
+        frame whose wrist turned too fast (class docstring) is not fused and gets None."""
         decay = 1.0 if self._t is None else math.exp(-max(t_s - self._t, 0.0) / self.tau_s)
         self._A *= decay
         self._b *= decay
         self._gap *= decay
         self._t = float(t_s)
+        if self._too_fast(frame, t_s):
+            return None  # the fusion is of another wrist pose than this frame's
         self._add_gap(frame)
         for k, name in enumerate(_FINGERS):
             info = tip_information(frame, k)
@@ -176,17 +223,19 @@ class TipFusion:
         return np.linalg.solve(self._A, self._b[..., None])[..., 0]
 
 
-def fused_tips(frames, times_s: np.ndarray, tau_s: float) -> list[np.ndarray | None]:
+def fused_tips(frames, times_s: np.ndarray, tau_s: float,
+               max_angular_speed_rad_s: float = math.inf) -> list[np.ndarray | None]:
     """The fused thumb and index tips (2, 3) in the hand frame at each frame (causal), None where no
     fusion exists yet or the frame has no usable posture."""
-    return fused_tips_and_gaps(frames, times_s, tau_s)[0]
+    return fused_tips_and_gaps(frames, times_s, tau_s, max_angular_speed_rad_s)[0]
 
 
-def fused_tips_and_gaps(frames, times_s: np.ndarray, tau_s: float
+def fused_tips_and_gaps(frames, times_s: np.ndarray, tau_s: float,
+                        max_angular_speed_rad_s: float = math.inf
                         ) -> tuple[list[np.ndarray | None], list[float | None]]:
     """:func:`fused_tips`, and :attr:`TipFusion.slow_gap_m` at each of those frames (None where the
-    tips are None)."""
-    fusion = TipFusion(tau_s)
+    tips are None); wrist turns beyond ``max_angular_speed_rad_s`` as :class:`TipFusion`."""
+    fusion = TipFusion(tau_s, max_angular_speed_rad_s)
     tips_out: list[np.ndarray | None] = []
     gaps_out: list[float | None] = []
     for frame, t in zip(frames, times_s, strict=True):
