@@ -348,7 +348,9 @@ class HandTracker:
         R, t = wrist.rotation, wrist.translation_m
         seen = cues.tip_seen
         q, along, mean_m, unreachable = self._fit_seen_tips(image_bgr, cues, cue_pred, R, t, q_pred, warnings)
-        occluded = self._infer_hidden(q, R, t, seen, warnings) if not np.all(seen) else []
+        fitted_cam, _ = self.fk(R, t, q)  # the fit's points: its tips' misses, the occlusion's start
+        fitted_tips = fitted_cam[:, 3].copy()
+        occluded = self._infer_hidden(q, R, t, seen, warnings, fitted_cam) if not np.all(seen) else []
         if (not unreachable.size and self.since_acquired >= CONFIRM_FRAMES
                 and self.search.glove_fraction(wrist) >= CONFIDENT_GLOVE):
             # A confident frame (every seen tip in reach, the palm hypothesis confirmed, the palm on
@@ -361,7 +363,6 @@ class HandTracker:
         out = smoothed if self.smoothing else raw
         self.previous = raw
         fingers_cam, markers_cam = self.fk(out.wrist.rotation, out.wrist.translation_m, out.angles_rad)
-        fitted_tips = fingers_cam[:, 3] if out is raw else self.fk(R, t, q)[0][:, 3]
         return TrackFrame(frame=frame, time_s=time_s, ok=True, posture=out, points_camera_m=fingers_cam,
                           markers_camera_m=markers_cam, palm_cues_px=cues.palm_uv_px,
                           tip_cues_px=cues.tip_uv_px, occluded=tuple(occluded), warnings=tuple(warnings),
@@ -397,11 +398,12 @@ class HandTracker:
         mean_camera_m = np.where(seen[:, None] & np.isfinite(mean)[:, None], rays * mean[:, None], np.nan)
         return q, along, mean_camera_m, unreachable
 
-    def _infer_hidden(self, q: np.ndarray, R, t, seen: np.ndarray, warnings: list[str]) -> list[str]:
+    def _infer_hidden(self, q: np.ndarray, R, t, seen: np.ndarray, warnings: list[str],
+                      fingers_cam: np.ndarray) -> list[str]:
         """Paper 3.5: the unseen fingers, nearest first, flexed until the hand model hides their tips
-        (``q`` updated in place); their names, warnings appended where the model does not hide them."""
+        (``q`` and the points ``fingers_cam`` (5, 4, 3) of its wrist pose updated in place); their
+        names, warnings appended where the model does not hide them."""
         occluded = []
-        fingers_cam, _ = self.fk(R, t, q)
         for k in self.occlusion.visibility_order(fingers_cam[:, 3], seen):
             if seen[k]:
                 continue
