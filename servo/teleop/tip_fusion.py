@@ -47,8 +47,8 @@ from __future__ import annotations
 import math
 
 import numpy as np
-import pinocchio as pin
 
+from handposture import so3
 from handposture.track import TrackFrame
 
 from .grasp import OCCLUDED_WEIGHT, HandGrasp, hand_grasp
@@ -170,7 +170,7 @@ class TipFusion:
         R = frame.posture.wrist.rotation
         if self._wrist is not None:
             R_last, t_last = self._wrist
-            turn = float(np.linalg.norm(pin.log3(R_last.T @ R)))
+            turn = float(so3.angle(R_last, R))
             if turn > self.max_angular_speed_rad_s * max(t_s - t_last, 0.0) + JUMP_MARGIN_RAD:
                 self._turned += 1
                 if self._turned < self.confirm:
