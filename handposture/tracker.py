@@ -37,6 +37,7 @@ from .thumb import ThumbSolver, weighted_moments
 from .tip_size import TipSizeTerm
 from .tip_uncertainty import cue_misses, tip_sigmas
 from .track import TrackFrame
+from .wrist_prior import WristPrior, steadied_wrist
 
 #: Frames without the palm after which the history is dropped.
 LOST_RESET_FRAMES = 3
@@ -91,6 +92,7 @@ class HandTracker:
         self.occlusion = OcclusionModel(model)
         self.smoother = PostureSmoother()
         self.search = PalmSearch(model, camera, self.fingers)
+        self.wrist_prior = WristPrior()
         self.smoothing = bool(smoothing)
         self.lower_rad, self.upper_rad = model.lower_rad, model.upper_rad
         self.rest_rad = model.rest_rad
@@ -156,7 +158,10 @@ class HandTracker:
         With no prediction, an acquisition (:meth:`PalmSearch.acquire`). Otherwise the P3P solution continuous
         with the prediction; for a few frames after an acquisition, and whenever the tips stay out of
         reach, every other labelling and solution is re-checked (:meth:`PalmSearch.hypotheses`), and on every
-        frame the other P3P branch is weighed (:meth:`PalmSearch.other_branch`).
+        frame the other P3P branch is weighed (:meth:`PalmSearch.other_branch`). The tracked solution
+        kept is fused with the prediction where the dots leave its tilt ill-conditioned (near a
+        frontal view: :func:`~handposture.wrist_prior.steadied_wrist`); the tests of the glove and of
+        the other hypotheses are made on the dots' exact pose.
         """
         if pred is None:
             hyp = self.search.acquire(cues)
@@ -192,7 +197,8 @@ class HandTracker:
             if other is not None:
                 switched = PalmHypothesis(0.0, other, cues.palm_uv_px, cues.radius_px[:3])
         if switched is None:
-            return wrist, cues, q_pred
+            return steadied_wrist(self.camera, self.model.markers_hand_m, cues.palm_uv_px, wrist, pred.wrist,
+                                  self.wrist_prior), cues, q_pred
         if rotation_angle_deg(switched.pose.rotation, wrist.rotation) < SAME_POSE_DEG:
             # The same pose, refined apart: a correction, not a new hypothesis; the history (and
             # with it the prediction that picks the P3P branch on the next frames) is kept.
