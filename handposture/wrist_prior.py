@@ -22,8 +22,9 @@ and the rotation's worst standard deviation is the square root of the largest ei
 
 Fusion
 ------
-Where that exceeds :attr:`WristPrior.gate_deg`, the pose is the maximum a posteriori one under the
-prediction ``(R_p, t_p)`` (the smoother's constant-velocity prediction):
+Where that exceeds :attr:`WristPrior.gate_deg` (the prediction's own standard deviation), the pose
+is the maximum a posteriori one under the prediction ``(R_p, t_p)`` (the smoother's
+constant-velocity prediction):
 
 .. math::
 
@@ -58,17 +59,21 @@ class WristPrior:
         Standard deviation of a palm dot's centre, pixels.
     rotation_sigma_deg, translation_sigma_m:
         Per-axis standard deviations of the prediction's error. The One Euro prediction of the
-        project's rendered sequences is off by 2.2 degrees and 2.3 mm (68th percentile of the 3-D
-        error, about 1.9 per-axis sigmas); the translation, which the dots fix well, is given more room.
+        project's rendered sequences is off by 2.2 degrees and 2.3 mm at the 68th percentile of the
+        3-D error (about 1.9 per-axis sigmas) but 8.6 degrees at the 90th, and it is made from the
+        tracker's own past poses (its errors persist from frame to frame): 3 degrees. The translation,
+        which the dots fix well, is given room.
     gate_deg:
-        The exact pose is kept while its rotation's worst standard deviation stays under this (the
-        tracker's wrist accuracy target).
+        The exact pose is kept while its rotation's worst standard deviation stays under this: by
+        default the prediction's own, so the prediction is used only where the dots know the
+        rotation worse than it does. (A prior of 1.5 degrees used from a 2 degree gate let
+        ``render_wander`` drift 7 degrees within 10 frames onto a wrong palm labelling.)
     """
 
     dot_sigma_px: float = 0.3
-    rotation_sigma_deg: float = 1.5
+    rotation_sigma_deg: float = 3.0
     translation_sigma_m: float = 0.005
-    gate_deg: float = 2.0
+    gate_deg: float = 3.0
 
 
 def projection_jacobian(markers_hand_m: np.ndarray, rotation: np.ndarray, translation_m: np.ndarray
