@@ -131,9 +131,19 @@ def fused_pose(markers_hand_m: np.ndarray, xy_normalized: np.ndarray, prediction
 def steadied_wrist(camera: PinholeCamera, markers_hand_m: np.ndarray, palm_uv_px: np.ndarray,
                    measured: WristPose, prediction: WristPose, prior: WristPrior) -> WristPose:
     """``measured`` (the exact three-dot pose) where the dots condition its rotation within
-    ``prior.gate_deg``, else the dots fused with ``prediction`` (:func:`fused_pose`)."""
+    ``prior.gate_deg``, else the dots fused with ``prediction`` (:func:`fused_pose`); ``measured``
+    too when the fusion does not give a finite pose with every dot in front of the camera (a
+    prediction behind it)."""
     sigma_n = prior.dot_sigma_px / camera.fx
     if rotation_sigma_deg(markers_hand_m, measured, sigma_n) < prior.gate_deg:
         return measured
+    M = np.asarray(markers_hand_m, float)
+    if np.any((M @ prediction.rotation.T + prediction.translation_m)[:, 2] <= 0):
+        return measured
     xy = camera.pixel_to_normalized(np.asarray(palm_uv_px, float))
-    return fused_pose(markers_hand_m, xy, prediction, sigma_n, prior)
+    with np.errstate(all="ignore"):
+        fused = fused_pose(M, xy, prediction, sigma_n, prior)
+    z = (M @ fused.rotation.T + fused.translation_m)[:, 2]
+    if not (np.all(np.isfinite(fused.rotation)) and np.all(np.isfinite(z)) and np.all(z > 0)):
+        return measured
+    return fused

@@ -116,3 +116,12 @@ def test_near_frontal_the_fused_pose_beats_the_exact_one(model, camera):
     oblique = _pose(40.0)
     uv = camera.project(M @ oblique.rotation.T + oblique.translation_m)
     assert steadied_wrist(camera, M, uv, oblique, _pose(41.0), prior) is oblique
+
+
+def test_a_prediction_behind_the_camera_leaves_the_measured_pose(model, camera):
+    M = model.markers_hand_m
+    frontal = _pose(5.0, axis=(1.0, 0.0, 0.0))
+    uv = camera.project(M @ frontal.rotation.T + frontal.translation_m)
+    behind = WristPose(frontal.rotation, frontal.translation_m * [1.0, 1.0, -1.0])
+    assert rotation_sigma_deg(M, frontal, 0.3 / camera.fx) > WristPrior().gate_deg
+    assert steadied_wrist(camera, M, uv, frontal, behind, WristPrior()) is frontal
