@@ -35,6 +35,10 @@ import math
 import cv2
 import numpy as np
 
+from .camera import PinholeCamera
+from .kinematics import finger_points_hand
+from .model import FingerModel, HandModel
+
 #: Samples on the ring around a tip.
 RING_SAMPLES = 64
 
@@ -163,4 +167,30 @@ def observed_directions(image_bgr: np.ndarray, cues_uv_px: np.ndarray, cues_radi
         got = attachment_direction(value, uv - [u0, v0], r, phalanx_to_tip_ratio * r, dark_value)
         if got is not None:
             out[i] = got
+    return out
+
+
+def candidate_direction_loglik(finger: FingerModel, camera: PinholeCamera, q: np.ndarray, R: np.ndarray,
+                               t: np.ndarray, direction: float) -> np.ndarray:
+    """``log L`` (K,) of a finger's candidate angles ``q`` (K, 3) under the wrist pose ``(R, t)``:
+    the image direction from its projected tip M to its projected distal joint J2 against the
+    observed ``direction`` (:func:`direction_log_likelihood`); zeros when a candidate's points are
+    behind the camera."""
+    pts = finger_points_hand(finger, q)[:, 2:] @ R.T + t
+    if np.any(pts[..., 2] <= 0.01):
+        return np.zeros(len(q))
+    uv = camera.project(pts.reshape(-1, 3)).reshape(-1, 2, 2)  # (K, [J2, M], 2)
+    d = uv[:, 0] - uv[:, 1]
+    return direction_log_likelihood(np.arctan2(d[:, 1], d[:, 0]), direction)
+
+
+def family_direction_scores(model: HandModel, camera: PinholeCamera, R: np.ndarray, t: np.ndarray,
+                            cand: np.ndarray, directions: np.ndarray, seen: np.ndarray) -> np.ndarray:
+    """``log L`` (4, K) of the candidates ``cand`` (4, K, 3) of index..little against their observed
+    directions (4,) (:func:`candidate_direction_loglik`; zeros where a finger is not seen or has no
+    direction)."""
+    out = np.zeros(cand.shape[:2])
+    for i in np.nonzero(np.isfinite(directions) & seen)[0]:
+        out[i] = candidate_direction_loglik(model.fingers[1 + i], camera, np.nan_to_num(cand[i]), R, t,
+                                            float(directions[i]))
     return out

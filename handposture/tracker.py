@@ -21,7 +21,7 @@ from .camera import PinholeCamera
 from .color_model import ColorAdapter, cue_colors
 from .cues import CuePrediction, CueSet, CueTracker
 from .errors import TrackingError
-from .finger_direction import direction_log_likelihood, observed_directions
+from .finger_direction import candidate_direction_loglik, family_direction_scores, observed_directions
 from .finger_filter import FamilyFilter
 from .fingers import FingerFit, FingerSolver
 from .glove_evidence import GloveView
@@ -238,7 +238,8 @@ class HandTracker:
         else:
             grid = self.fingers.family_grid(origin, dirs, None if q_pred is None else q_pred[:, 0])
         cand, margin, lam = self.fingers.evaluate(origin, dirs, grid)
-        loglik = self._direction_scores(R, t, cand, directions, seen) if observed else np.zeros(lam.shape)
+        loglik = (family_direction_scores(self.model, self.camera, R, t, cand, directions, seen) if observed
+                  else np.zeros(lam.shape))
         if self.family is not None:  # its states are the fixed grid, fit_scored's default
             if q_pred is None:
                 self.family.reset()
@@ -252,26 +253,6 @@ class HandTracker:
                                 for i in range(4)]).T
         return self.fingers.fit_scored(R, t, rays, seen, score + loglik, q_pred, fit_grid), mean, sigma
 
-    def _direction_scores(self, R: np.ndarray, t: np.ndarray, cand: np.ndarray,
-                          directions: np.ndarray, seen: np.ndarray) -> np.ndarray:
-        """``log L`` (4, K) of each candidate's tip-to-J2 image direction against the observed ones."""
-        out = np.zeros(cand.shape[:2])
-        for i in np.nonzero(np.isfinite(directions) & seen)[0]:
-            out[i] = self._direction_loglik(1 + i, np.nan_to_num(cand[i]), R, t, float(directions[i]))
-        return out
-
-    def _direction_loglik(self, finger: int, q: np.ndarray, R: np.ndarray, t: np.ndarray,
-                          direction: float) -> np.ndarray:
-        """``log L`` (K,) of candidate angles ``q`` (K, 3) of ``finger``: the image direction from
-        its projected tip M to its projected distal joint J2 against ``direction``; zeros when a
-        candidate's points are behind the camera."""
-        pts = finger_points_hand(self.model.fingers[finger], q)[:, 2:] @ R.T + t
-        if np.any(pts[..., 2] <= 0.01):
-            return np.zeros(len(q))
-        uv = self.camera.project(pts.reshape(-1, 3)).reshape(-1, 2, 2)  # (K, [J2, M], 2)
-        d = uv[:, 0] - uv[:, 1]
-        return direction_log_likelihood(np.arctan2(d[:, 1], d[:, 0]), direction)
-
     def _thumb_score(self, R: np.ndarray, t: np.ndarray, direction: float, measured: float, gain: float):
         """The thumb's candidate score ``q (S, 3) -> log L (S,)``: its attachment direction's and its
         apparent size's terms where each is known; None when neither is."""
@@ -281,7 +262,8 @@ class HandTracker:
         thumb = self.model.fingers[0]
 
         def score(q: np.ndarray) -> np.ndarray:
-            out = self._direction_loglik(0, q, R, t, direction) if math.isfinite(direction) else 0.0
+            out = (candidate_direction_loglik(self.model.fingers[0], self.camera, q, R, t, direction)
+                   if math.isfinite(direction) else 0.0)
             if size is not None:
                 out = out + size(np.linalg.norm(finger_points_hand(thumb, q)[:, 3] @ R.T + t, axis=1))
             return np.asarray(out, float) * np.ones(len(q))
