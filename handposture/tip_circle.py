@@ -53,6 +53,7 @@ def point_distances(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     dy = np.subtract.outer(b[:, 1], a[:, 1]).T
     return np.sqrt(dx * dx + dy * dy)
 
+
 def _away_from_occlusion(free: np.ndarray, margin: int) -> np.ndarray:
     """``free`` (a closed outline's flags) with ``margin`` points on each side of every non-free
     point cleared as well (a circular dilation of the non-free points by ``margin``)."""

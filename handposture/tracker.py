@@ -262,7 +262,7 @@ class HandTracker:
         thumb = self.model.fingers[0]
 
         def score(q: np.ndarray) -> np.ndarray:
-            out = (candidate_direction_loglik(self.model.fingers[0], self.camera, q, R, t, direction)
+            out = (candidate_direction_loglik(thumb, self.camera, q, R, t, direction)
                    if math.isfinite(direction) else 0.0)
             if size is not None:
                 out = out + size(np.linalg.norm(finger_points_hand(thumb, q)[:, 3] @ R.T + t, axis=1))

@@ -82,7 +82,9 @@ def projection_jacobian(markers_hand_m: np.ndarray, rotation: np.ndarray, transl
     to ``(w, t)`` (rows ``x_0, y_0, x_1, ...``).
 
     With ``p = R M + t = (a, b, c) + t`` and ``z = c + t_z``: ``dp/dw = -[R M]_x``, ``dp/dt = I`` and
-    ``d(x, y)/dp = [[1/z, 0, -x/z], [0, 1/z, -y/z]]``.
+    ``d(x, y)/dp = [[1/z, 0, -x/z], [0, 1/z, -y/z]]``: the rows of
+    :func:`handposture.palm_pose.refine_pose`'s Newton steps, which it writes on plain floats for
+    speed.
     """
     rm = np.asarray(markers_hand_m, float) @ np.asarray(rotation, float).T
     p = rm + np.asarray(translation_m, float)

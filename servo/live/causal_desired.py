@@ -60,10 +60,10 @@ from ..teleop.grasp import (
     GraspSample,
     HandGrasp,
     PinchHold,
-    closing_onset,
     grasp_sample_from_hand,
     hand_grasp,
-    settled_grasp,
+    onset_grasp,
+    onset_history_s,
 )
 from ..teleop.mapping import ServoSetup
 from ..teleop.tip_fusion import TipFusion, fused_grasp
@@ -180,8 +180,7 @@ class CausalDesiredGrasp:
         been that far apart again for :data:`servo.teleop.grasp.HOLD_RELEASE_S` (the same
         :class:`servo.teleop.grasp.PinchHold` as offline). The closing's onset is found among the
         wide frames of the last :data:`servo.teleop.grasp.ONSET_WINDOW_S` and its direction averaged
-        over the frames before it as offline (:func:`servo.teleop.grasp.closing_onset`,
-        :func:`servo.teleop.grasp.settled_grasp`), where
+        over the frames before it as offline (:func:`servo.teleop.grasp.onset_grasp`), where
         :func:`servo.teleop.grasp.hold_closing_axis` also keeps that grasp point and wrist pose (and
         holds the frames between the onset and the first narrow one); live, only the direction is
         held, from the first narrow frame."""
@@ -195,15 +194,14 @@ class CausalDesiredGrasp:
             if self._recent and t_s < self._recent[-1][0]:
                 self._recent.clear()  # a clock that went back: a new session
             self._recent.append((t_s, g))
-            keep = ONSET_WINDOW_S + 4 * self.setup.hand_smoothing_s
+            keep = onset_history_s(ONSET_WINDOW_S, self.setup.hand_smoothing_s)
             while self._recent and self._recent[0][0] < t_s - keep:
                 self._recent.popleft()
             return gap
         if self._hold.held and not was_held and self._recent:
             times = np.array([t for t, _ in self._recent])
             grasps = [r for _, r in self._recent]
-            onset = closing_onset(grasps, times, ONSET_WINDOW_S)
-            ref = settled_grasp(grasps, times, onset, self.setup.hand_smoothing_s)
+            _, ref = onset_grasp(grasps, times, ONSET_WINDOW_S, self.setup.hand_smoothing_s)
             self._wide_direction = ref.gap_hand_m / np.linalg.norm(ref.gap_hand_m)
         return gap if self._wide_direction is None else self._wide_direction * length
 

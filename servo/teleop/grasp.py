@@ -242,14 +242,28 @@ def hold_closing_axis(grasps: Sequence[HandGrasp | None], min_gap_m: float,
             holding = False
             continue
         if not holding and apart and apart[-1] < i:  # a pinch closes: held from its onset on
-            recent = [j for j in apart if t[j] >= t[apart[-1]] - onset_window_s - 4 * average_s]
-            onset = closing_onset([grasps[j] for j in recent], t[recent], onset_window_s)
-            ref = settled_grasp([grasps[j] for j in recent], t[recent], onset, average_s)
+            span = onset_history_s(onset_window_s, average_s)
+            recent = [j for j in apart if t[j] >= t[apart[-1]] - span]
+            onset, ref = onset_grasp([grasps[j] for j in recent], t[recent], onset_window_s, average_s)
             for j in range(recent[onset] + 1, i):
                 out[j] = _held(ref, grasps[j])
         holding = True
         out[i] = _held(ref, g)
     return out
+
+
+def onset_history_s(onset_window_s: float, average_s: float) -> float:
+    """How far before the last apart frame :func:`onset_grasp` reads, seconds: the onset's window
+    and the 4 sigma of the average before it."""
+    return onset_window_s + 4 * average_s
+
+
+def onset_grasp(grasps: Sequence[HandGrasp], times_s: np.ndarray, onset_window_s: float,
+                average_s: float) -> tuple[int, HandGrasp]:
+    """Where a pinch began to close (:func:`closing_onset`, an index into ``grasps``, the frames it
+    counted as apart) and the grasp held from there (:func:`settled_grasp`): offline and live alike."""
+    onset = closing_onset(grasps, times_s, onset_window_s)
+    return onset, settled_grasp(grasps, times_s, onset, average_s)
 
 
 def settled_grasp(grasps: Sequence[HandGrasp], times_s: np.ndarray, onset: int,
